@@ -1,0 +1,170 @@
+"""The ``lkm`` command line: parse arguments, call the library, print.
+
+Subcommands:
+
+* ``lkm report``: the paper's Cases 1-3, computed next to the printed figures.
+* ``lkm rates R1 ... R6``: passive rates and end-effector twist for given active rates.
+* ``lkm urdf``: write the URDF of a trefoil manipulator.
+* ``lkm info``: mobility, loop Jacobian and admissible active sets at home.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import LKMError
+from .lattice import trefoil
+from .manipulator import KnotManipulator, load_urdf
+from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
+from .velocity import admissible_active_sets
+
+
+def _fmt(values: np.ndarray, digits: int = 6) -> str:
+    cleaned = np.where(np.abs(values) < 1e-9 * max(1.0, float(np.abs(values).max())), 0.0, values)
+    return "[" + ", ".join(f"{x:.{digits}g}" for x in cleaned) + "]"
+
+
+def _twist_text(values: np.ndarray) -> str:
+    text = _fmt(values)
+    parts = text[1:-1].split(", ")
+    return "[" + ", ".join(parts[:3]) + "; " + ", ".join(parts[3:]) + "]"
+
+
+def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
+    if getattr(args, "urdf_file", None):
+        return load_urdf(args.urdf_file)
+    knot = trefoil(args.a, args.b, args.c)
+    return KnotManipulator(knot, active=args.active, cut=args.cut,
+                           link_radius=getattr(args, "link_radius", None))
+
+
+def _add_knot_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--a", type=float, default=PAPER_DIMENSIONS["a"], help="length of GH, CD, KL")
+    parser.add_argument("--b", type=float, default=PAPER_DIMENSIONS["b"],
+                        help="length of LA, BC, DE, FG, HI, JK")
+    parser.add_argument("--c", type=float, default=PAPER_DIMENSIONS["c"], help="length of AB, EF, IJ")
+    parser.add_argument("--active", default=None, help="active joints, e.g. ABCJKL (default)")
+    parser.add_argument("--cut", default=None, help="joint at which the URDF tree is cut (default F)")
+    parser.add_argument("--urdf-file", default=None, help="load this URDF instead of building a trefoil")
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    robot = paper_manipulator()
+    rows = compare_with_paper(robot)
+    dims = ", ".join(f"{k} = {v:g}" for k, v in PAPER_DIMENSIONS.items())
+    print(f"Lattice knot manipulator: 12-stick trefoil, {dims} (closes: a + c = 2 b)")
+    print(f"active {robot.active}, passive {''.join(robot.labels[i] for i in robot.passive_indices)}, "
+          f"link {robot.fixed_link} fixed, end-effector link {robot.end_effector_link}; "
+          f"mobility {tuple(robot.mobility())} (Grubler, instantaneous)")
+    print("twists are (w; v_O) in the fixed frame at A [rad/s; units/s]; pitch [units/rad]")
+    disagreements = []
+    for case in PAPER_CASES:
+        print(f"\nCase {case.number} ({case.equations}): {case.description}")
+        print(f"  {'quantity':<22}{'computed':<36}{'paper (printed)':<40}")
+        for row in (r for r in rows if r.case == case.number):
+            label = {"passive rates": "passive rates DEFGHI"}.get(row.quantity, row.quantity)
+            if row.quantity == "twist":
+                computed = _twist_text(row.computed)
+            elif row.computed.size == 1:
+                computed = f"{float(row.computed[0]):.6g}" if abs(row.computed[0]) > 1e-9 else "0"
+            else:
+                computed = _fmt(row.computed)
+            mark = "agrees" if row.agrees else "DISAGREES"
+            print(f"  {label:<22}{computed:<36}{row.printed.text:<40}{mark}")
+            if not row.agrees:
+                disagreements.append(row)
+    total = len(rows)
+    print(f"\n{total - len(disagreements)} of {total} printed figures agree with the computation.")
+    for row in disagreements:
+        print(f"Case {row.case} {row.quantity}: {row.note}")
+    return 0
+
+
+def cmd_rates(args: argparse.Namespace) -> int:
+    robot = _robot_from_args(args)
+    passive = robot.passive_rates(args.rates)
+    twist = robot.end_effector_twist(args.rates)
+    print(f"{robot!r}")
+    print(f"active {robot.active}: {_fmt(np.asarray(args.rates, dtype=float))} rad/s")
+    print(f"passive {''.join(robot.labels[i] for i in robot.passive_indices)}: {_fmt(passive)} rad/s")
+    print(f"end-effector twist (w; v_O): {_twist_text(twist.vector)}")
+    axis = "none" if twist.axis_point is None else _fmt(twist.axis_point)
+    print(f"amplitude {twist.amplitude:.6g}, pitch {twist.pitch:.6g}, axis point {axis}, "
+          f"kind {twist.kind}")
+    return 0
+
+
+def cmd_urdf(args: argparse.Namespace) -> int:
+    robot = _robot_from_args(args)
+    text = robot.to_urdf()
+    if args.output in (None, "-"):
+        sys.stdout.write(text)
+    else:
+        robot.save_urdf(args.output)
+        print(f"wrote {args.output} ({robot.n} joints, cut at {robot.cut}, active {robot.active})")
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    robot = _robot_from_args(args)
+    print(f"{robot!r}")
+    print("vertices (loop order, units):")
+    for label, v in zip(robot.labels, robot.knot.vertices, strict=True):
+        print(f"  {label}: {_fmt(v)}")
+    grubler, instantaneous = robot.mobility()
+    print(f"mobility: Grubler-Kutzbach {grubler}, instantaneous {instantaneous}")
+    print("loop Jacobian at home, columns A..L, rows (w; v_O):")
+    with np.printoptions(suppress=True, linewidth=160, precision=6):
+        print(robot.loop_jacobian())
+    sets = admissible_active_sets(robot)
+    print(f"admissible active sets at home: {len(sets)} of the 924 candidates, e.g. "
+          + ", ".join(sets[:8]))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``lkm``."""
+    parser = argparse.ArgumentParser(
+        prog="lkm", description="Lattice knot manipulators with Pinocchio."
+    )
+    parser.add_argument("--version", action="version", version=f"lkm-pin {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    report = sub.add_parser("report", help="the paper's Cases 1-3, computed vs printed")
+    report.set_defaults(func=cmd_report)
+
+    rates = sub.add_parser("rates", help="passive rates and end-effector twist for active rates")
+    rates.add_argument("rates", type=float, nargs="+", help="active joint rates [rad/s]")
+    _add_knot_options(rates)
+    rates.set_defaults(func=cmd_rates)
+
+    urdf = sub.add_parser("urdf", help="write the URDF (open tree + closure element)")
+    _add_knot_options(urdf)
+    urdf.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
+    urdf.add_argument("-o", "--output", default=None, help="output file (default: stdout)")
+    urdf.set_defaults(func=cmd_urdf)
+
+    info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
+    _add_knot_options(info)
+    info.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``lkm``; returns the exit status (2 on bad input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except LKMError as exc:
+        print(f"lkm {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
