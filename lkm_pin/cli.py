@@ -39,28 +39,42 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
     if getattr(args, "urdf_file", None):
         return load_urdf(args.urdf_file)
     knot = trefoil(args.a, args.b, args.c)
-    return KnotManipulator(knot, active=args.active, cut=args.cut,
-                           link_radius=getattr(args, "link_radius", None))
+    return KnotManipulator(
+        knot, active=args.active, cut=args.cut, link_radius=getattr(args, "link_radius", None)
+    )
 
 
 def _add_knot_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--a", type=float, default=PAPER_DIMENSIONS["a"], help="length of GH, CD, KL")
-    parser.add_argument("--b", type=float, default=PAPER_DIMENSIONS["b"],
-                        help="length of LA, BC, DE, FG, HI, JK")
-    parser.add_argument("--c", type=float, default=PAPER_DIMENSIONS["c"], help="length of AB, EF, IJ")
+    parser.add_argument(
+        "--a", type=float, default=PAPER_DIMENSIONS["a"], help="length of GH, CD, KL"
+    )
+    parser.add_argument(
+        "--b", type=float, default=PAPER_DIMENSIONS["b"], help="length of LA, BC, DE, FG, HI, JK"
+    )
+    parser.add_argument(
+        "--c", type=float, default=PAPER_DIMENSIONS["c"], help="length of AB, EF, IJ"
+    )
     parser.add_argument("--active", default=None, help="active joints, e.g. ABCJKL (default)")
-    parser.add_argument("--cut", default=None, help="joint at which the URDF tree is cut (default F)")
-    parser.add_argument("--urdf-file", default=None, help="load this URDF instead of building a trefoil")
+    parser.add_argument(
+        "--cut", default=None, help="joint at which the URDF tree is cut (default F)"
+    )
+    parser.add_argument(
+        "--urdf-file", default=None, help="load this URDF instead of building a trefoil"
+    )
 
 
 def cmd_report(args: argparse.Namespace) -> int:
+    """Print the paper's Cases 1-3 next to the printed figures."""
     robot = paper_manipulator()
     rows = compare_with_paper(robot)
     dims = ", ".join(f"{k} = {v:g}" for k, v in PAPER_DIMENSIONS.items())
     print(f"Lattice knot manipulator: 12-stick trefoil, {dims} (closes: a + c = 2 b)")
-    print(f"active {robot.active}, passive {''.join(robot.labels[i] for i in robot.passive_indices)}, "
-          f"link {robot.fixed_link} fixed, end-effector link {robot.end_effector_link}; "
-          f"mobility {tuple(robot.mobility())} (Grubler, instantaneous)")
+    passive = "".join(robot.labels[i] for i in robot.passive_indices)
+    print(
+        f"active {robot.active}, passive {passive}, "
+        f"link {robot.fixed_link} fixed, end-effector link {robot.end_effector_link}; "
+        f"mobility {tuple(robot.mobility())} (Grubler, instantaneous)"
+    )
     print("twists are (w; v_O) in the fixed frame at A [rad/s; units/s]; pitch [units/rad]")
     disagreements = []
     for case in PAPER_CASES:
@@ -86,20 +100,26 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_rates(args: argparse.Namespace) -> int:
+    """Print passive rates and the end-effector twist for given active rates."""
     robot = _robot_from_args(args)
     passive = robot.passive_rates(args.rates)
     twist = robot.end_effector_twist(args.rates)
     print(f"{robot!r}")
     print(f"active {robot.active}: {_fmt(np.asarray(args.rates, dtype=float))} rad/s")
-    print(f"passive {''.join(robot.labels[i] for i in robot.passive_indices)}: {_fmt(passive)} rad/s")
+    print(
+        f"passive {''.join(robot.labels[i] for i in robot.passive_indices)}: {_fmt(passive)} rad/s"
+    )
     print(f"end-effector twist (w; v_O): {_twist_text(twist.vector)}")
     axis = "none" if twist.axis_point is None else _fmt(twist.axis_point)
-    print(f"amplitude {twist.amplitude:.6g}, pitch {twist.pitch:.6g}, axis point {axis}, "
-          f"kind {twist.kind}")
+    print(
+        f"amplitude {twist.amplitude:.6g}, pitch {twist.pitch:.6g}, axis point {axis}, "
+        f"kind {twist.kind}"
+    )
     return 0
 
 
 def cmd_urdf(args: argparse.Namespace) -> int:
+    """Write the URDF to a file or stdout."""
     robot = _robot_from_args(args)
     text = robot.to_urdf()
     if args.output in (None, "-"):
@@ -111,6 +131,7 @@ def cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    """Print vertices, mobility, the loop Jacobian and admissible active sets."""
     robot = _robot_from_args(args)
     print(f"{robot!r}")
     print("vertices (loop order, units):")
@@ -122,8 +143,10 @@ def cmd_info(args: argparse.Namespace) -> int:
     with np.printoptions(suppress=True, linewidth=160, precision=6):
         print(robot.loop_jacobian())
     sets = admissible_active_sets(robot)
-    print(f"admissible active sets at home: {len(sets)} of the 924 candidates, e.g. "
-          + ", ".join(sets[:8]))
+    print(
+        f"admissible active sets at home: {len(sets)} of the 924 candidates, e.g. "
+        + ", ".join(sets[:8])
+    )
     return 0
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Union
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -27,7 +27,6 @@ from .errors import ActiveSetError, InputError, KnotGeometryError, LKMError, URD
 from .lattice import LatticeKnot
 from .screws import swap_halves
 from .urdf import (
-    LoopSpec,
     TreeLayout,
     build_urdf,
     default_cut,
@@ -48,10 +47,8 @@ DEFAULT_RADIUS_FRACTION = 0.05
 #: Degrees of freedom removed by closing one spatial loop.
 LOOP_CONSTRAINTS = 6
 
-JointSpec = Union[str, int]
-LimitSpec = Union[
-    None, tuple[float, float], Mapping[str, tuple[float, float]], ArrayLike
-]
+JointSpec = str | int
+LimitSpec = tuple[float, float] | Mapping[str, tuple[float, float]] | ArrayLike | None
 
 
 class KnotManipulator:
@@ -110,15 +107,21 @@ class KnotManipulator:
         n = knot.n
         if n < LOOP_CONSTRAINTS + 1:
             raise InputError(
-                "knot", knot, f"a lattice knot with at least {LOOP_CONSTRAINTS + 1} sticks "
-                f"(a closed loop of n revolute joints has n - 6 degrees of freedom; got n = {n})"
+                "knot",
+                knot,
+                f"a lattice knot with at least {LOOP_CONSTRAINTS + 1} sticks "
+                f"(a closed loop of n revolute joints has n - 6 degrees of freedom; got n = {n})",
             )
         fixed = _link_index(fixed_link, n, "fixed_link")
-        ee = _link_index((fixed + n // 2) % n if end_effector_link is None else end_effector_link,
-                         n, "end_effector_link")
+        ee = _link_index(
+            (fixed + n // 2) % n if end_effector_link is None else end_effector_link,
+            n,
+            "end_effector_link",
+        )
         if ee == fixed:
-            raise InputError("end_effector_link", end_effector_link,
-                             f"a link other than the fixed link {fixed}")
+            raise InputError(
+                "end_effector_link", end_effector_link, f"a link other than the fixed link {fixed}"
+            )
         cut_index = default_cut(n, fixed) if cut is None else parse_joint(knot, cut, "cut")
         shortest = float(knot.lengths.min())
         radius = DEFAULT_RADIUS_FRACTION * shortest if link_radius is None else link_radius
@@ -182,9 +185,7 @@ class KnotManipulator:
                 raise URDFError(f"the <lkm:loop> element names joint {name!r}, not in the URDF")
             joint_ids.append(model.getJointId(name))
         if model.njoints - 1 != n:
-            raise URDFError(
-                f"the URDF has {model.njoints - 1} joints but its <lkm:loop> lists {n}"
-            )
+            raise URDFError(f"the URDF has {model.njoints - 1} joints but its <lkm:loop> lists {n}")
         data = model.createData()
         q0 = pin.neutral(model)
         pin.forwardKinematics(model, data, q0)
@@ -195,9 +196,7 @@ class KnotManipulator:
             axis = data.oMi[j].rotation @ subspace
             urdf_axes.append(-axis if spec.reversed[i] else axis)
         try:
-            knot = LatticeKnot(
-                vertices=vertices, labels=spec.labels, name=spec.knot_name
-            )
+            knot = LatticeKnot(vertices=vertices, labels=spec.labels, name=spec.knot_name)
         except KnotGeometryError as exc:
             raise URDFError(f"the URDF's joints do not form a valid lattice knot: {exc}") from None
         if not np.allclose(np.array(urdf_axes), knot.home_axes, atol=1e-9):
@@ -238,7 +237,7 @@ class KnotManipulator:
         self._fixed_link = spec.fixed_link
         self._end_effector_link = spec.end_effector_link
         self._ee_frame = model.getFrameId(ee_name)
-        self._joint_ids = np.array(joint_ids)
+        self._joint_ids = tuple(int(j) for j in joint_ids)
         self._idx_v = np.array([model.joints[j].idx_v for j in joint_ids])
         nqs = np.array([model.joints[j].nq for j in joint_ids])
         idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
@@ -312,6 +311,16 @@ class KnotManipulator:
         return self._spec.joint_radius
 
     @property
+    def joint_names(self) -> tuple[str, ...]:
+        """URDF joint names in loop order."""
+        return self._spec.joint_names
+
+    @property
+    def joint_ids(self) -> tuple[int, ...]:
+        """Pinocchio joint ids in loop order."""
+        return self._joint_ids
+
+    @property
     def end_effector_frame(self) -> int:
         """Pinocchio frame id of the end-effector link."""
         return int(self._ee_frame)
@@ -344,8 +353,9 @@ class KnotManipulator:
         except (TypeError, ValueError):
             arr = np.full(0, np.nan)
         if arr.shape != (self.n,) or not np.all(np.isfinite(arr)):
-            raise InputError("q", q, f"{self.n} finite joint angles in loop order "
-                             f"{''.join(self.labels)} [rad]")
+            raise InputError(
+                "q", q, f"{self.n} finite joint angles in loop order {''.join(self.labels)} [rad]"
+            )
         return arr
 
     def to_pinocchio(self, q: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -411,19 +421,25 @@ class KnotManipulator:
     # ------------------------------------------------------------------ analyses
 
     def loop_jacobian(self, q: ArrayLike | None = None) -> NDArray[np.float64]:
-        """6 x n loop Jacobian in the paper's convention (Eq. 7); see
-        :func:`lkm_pin.velocity.compute_loop_jacobian`."""
+        """6 x n loop Jacobian in the paper's convention (Eq. 7).
+
+        See :func:`lkm_pin.velocity.compute_loop_jacobian`.
+        """
         from .velocity import compute_loop_jacobian
 
         return compute_loop_jacobian(self, q)
 
-    def passive_rates(self, active_rates: ArrayLike, q: ArrayLike | None = None) -> NDArray[np.float64]:
+    def passive_rates(
+        self, active_rates: ArrayLike, q: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """Passive joint rates from the active ones (Eq. 10), ascending loop order [rad/s]."""
         from .velocity import compute_passive_rates
 
         return compute_passive_rates(self, active_rates, q)
 
-    def joint_rates(self, active_rates: ArrayLike, q: ArrayLike | None = None) -> NDArray[np.float64]:
+    def joint_rates(
+        self, active_rates: ArrayLike, q: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
         """All n joint rates in loop order [rad/s]."""
         from .velocity import compute_joint_rates
 
@@ -505,7 +521,9 @@ def parse_joint(knot: LatticeKnot, joint: JointSpec, name: str) -> int:
             return int(joint)
     elif isinstance(joint, str) and joint in knot.labels:
         return knot.labels.index(joint)
-    raise InputError(name, joint, f"a joint label in {''.join(knot.labels)} or an index 0..{knot.n - 1}")
+    raise InputError(
+        name, joint, f"a joint label in {''.join(knot.labels)} or an index 0..{knot.n - 1}"
+    )
 
 
 def parse_active(knot: LatticeKnot, active: str | Sequence[JointSpec]) -> tuple[int, ...]:
@@ -545,7 +563,9 @@ def parse_limits(knot: LatticeKnot, limits: LimitSpec) -> NDArray[np.float64]:
         return table
     if isinstance(limits, Mapping):
         for label, bounds in limits.items():
-            table[parse_joint(knot, label, "joint_limits")] = _bounds(bounds, f"joint_limits[{label!r}]")
+            table[parse_joint(knot, label, "joint_limits")] = _bounds(
+                bounds, f"joint_limits[{label!r}]"
+            )
         return table
     arr = np.asarray(limits, dtype=float)
     if arr.shape == (2,):
@@ -555,17 +575,26 @@ def parse_limits(knot: LatticeKnot, limits: LimitSpec) -> NDArray[np.float64]:
         for i in range(n):
             table[i] = _bounds(arr[i], f"joint_limits[{i}] (joint {knot.labels[i]})")
         return table
-    raise InputError("joint_limits", limits, f"None, a (lower, upper) pair, a mapping label -> "
-                     f"(lower, upper) or an ({n}, 2) array [rad]")
+    raise InputError(
+        "joint_limits",
+        limits,
+        f"None, a (lower, upper) pair, a mapping label -> "
+        f"(lower, upper) or an ({n}, 2) array [rad]",
+    )
 
 
 def _bounds(bounds: ArrayLike, name: str) -> NDArray[np.float64]:
     arr = np.asarray(bounds, dtype=float)
     unlimited = arr.shape == (2,) and arr[0] == -math.inf and arr[1] == math.inf
-    if arr.shape != (2,) or not (unlimited or (np.all(np.isfinite(arr)) and arr[0] <= 0.0 <= arr[1]
-                                               and arr[0] < arr[1])):
-        raise InputError(name, bounds, "(lower, upper) [rad], finite with lower <= 0 <= upper and "
-                         "lower < upper (home q = 0 must be inside), or (-inf, inf) for unlimited")
+    if arr.shape != (2,) or not (
+        unlimited or (np.all(np.isfinite(arr)) and arr[0] <= 0.0 <= arr[1] and arr[0] < arr[1])
+    ):
+        raise InputError(
+            name,
+            bounds,
+            "(lower, upper) [rad], finite with lower <= 0 <= upper and "
+            "lower < upper (home q = 0 must be inside), or (-inf, inf) for unlimited",
+        )
     return arr
 
 
@@ -576,8 +605,11 @@ def _link_index(link: int, n: int, name: str) -> int:
 
 
 def _check_positive(name: str, value: float) -> None:
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)
-            and value > 0):
+    if not (
+        isinstance(value, (int, float, np.floating, np.integer))
+        and math.isfinite(value)
+        and value > 0
+    ):
         raise InputError(name, value, "a positive finite number")
 
 

@@ -121,7 +121,10 @@ class Comparison:
 
 
 def paper_manipulator() -> KnotManipulator:
-    """The paper's trefoil LKM: a, b, c = 150, 100, 50, active ABCJKL, link 0 fixed, link 6 end-effector."""
+    """The paper's trefoil LKM.
+
+    a, b, c = 150, 100, 50, active ABCJKL, link 0 fixed, link 6 the end-effector.
+    """
     return KnotManipulator(
         trefoil(**PAPER_DIMENSIONS),
         active=PAPER_ACTIVE,

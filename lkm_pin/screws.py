@@ -102,7 +102,7 @@ class Twist:
 
     @property
     def pitch(self) -> float:
-        """omega . v / omega . omega [length/rad]; inf for a pure translation, nan for zero."""
+        """Omega . v / omega . omega [length/rad]; inf for a pure translation, nan for zero."""
         if self._no_rotation:
             return math.inf if np.any(self.linear != 0.0) else math.nan
         w = self.angular

@@ -86,11 +86,13 @@ class TreeLayout:
 
     @property
     def forward(self) -> tuple[int, ...]:
+        """Joints of branch 1 in tree order (f, f+1, ..., k)."""
         count = (self.cut - self.fixed_link) % self.n + 1
         return tuple((self.fixed_link + t) % self.n for t in range(count))
 
     @property
     def backward(self) -> tuple[int, ...]:
+        """Joints of branch 2 in tree order (f-1, f-2, ..., k+1)."""
         count = self.n - len(self.forward)
         return tuple((self.fixed_link - 1 - t) % self.n for t in range(count))
 
@@ -225,7 +227,10 @@ def build_urdf(
         lower, upper = (float(x) for x in joint_limits[j])
         limited = math.isfinite(lower) and math.isfinite(upper)
         joint = ET.SubElement(
-            robot, "joint", name=joint_name(knot.labels[j]), type="revolute" if limited else "continuous"
+            robot,
+            "joint",
+            name=joint_name(knot.labels[j]),
+            type="revolute" if limited else "continuous",
         )
         ET.SubElement(joint, "parent", link=parent)
         ET.SubElement(joint, "child", link=child)
@@ -273,7 +278,11 @@ def build_urdf(
         )
     weld = ET.SubElement(loop, f"{{{NAMESPACE}}}weld", name="loop_closure", type="6D")
     ET.SubElement(
-        weld, f"{{{NAMESPACE}}}frame1", link=ghost_name(closed), xyz=_vec(np.zeros(3)), rpy="0.0 0.0 0.0"
+        weld,
+        f"{{{NAMESPACE}}}frame1",
+        link=ghost_name(closed),
+        xyz=_vec(np.zeros(3)),
+        rpy="0.0 0.0 0.0",
     )
     ET.SubElement(
         weld,
@@ -347,13 +356,15 @@ def read_loop(urdf_text: str) -> LoopSpec:
         URDFError: If the text is not XML or has no well-formed ``<lkm:loop>``.
     """
     try:
-        root = ET.fromstring(urdf_text.encode() if urdf_text.lstrip().startswith("<?xml") else urdf_text)
+        root = ET.fromstring(
+            urdf_text.encode() if urdf_text.lstrip().startswith("<?xml") else urdf_text
+        )
     except ET.ParseError as exc:
         raise URDFError(f"not a valid XML document: {exc}") from None
     loop = root.find(f"{{{NAMESPACE}}}loop")
     if loop is None:
         raise URDFError(
-            f"the URDF has no <lkm:loop xmlns:lkm=\"{NAMESPACE}\"> element: it describes an "
+            f'the URDF has no <lkm:loop xmlns:lkm="{NAMESPACE}"> element: it describes an '
             "open tree only, not a closed lattice knot manipulator"
         )
     try:

@@ -63,7 +63,9 @@ class Mobility(NamedTuple):
     instantaneous: int
 
 
-def compute_loop_jacobian(robot: KnotManipulator, q: ArrayLike | None = None) -> NDArray[np.float64]:
+def compute_loop_jacobian(
+    robot: KnotManipulator, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """The 6 x n loop Jacobian J of Eq. 7 at q (loop order; default home).
 
     Pinocchio's constraint Jacobian J_c of the weld gives the velocity of the
@@ -81,7 +83,9 @@ def compute_loop_jacobian(robot: KnotManipulator, q: ArrayLike | None = None) ->
     jacobian = pin.getConstraintJacobian(
         robot.model, robot.data, robot.constraint_model, robot.constraint_data
     )
-    oMc1 = robot.data.oMi[robot.constraint_model.joint1_id] * robot.constraint_model.joint1_placement
+    oMc1 = (
+        robot.data.oMi[robot.constraint_model.joint1_id] * robot.constraint_model.joint1_placement
+    )
     spatial = -oMc1.toActionMatrix() @ jacobian
     return np.asarray(swap_halves(spatial)[:, robot.velocity_columns()], dtype=float)
 
@@ -93,7 +97,9 @@ def compute_closure_error_jacobian(
 
     With :math:`e = \\log_6({}^{c_1}M_{c_2})` and J_c the constraint Jacobian,
 
-    .. math:: \\frac{\\partial e}{\\partial q} = J_{\\log_6}\\big(({}^{c_1}M_{c_2})^{-1}\\big) \\, J_c,
+    .. math::
+
+        \\frac{\\partial e}{\\partial q} = J_{\\log_6}\\big(({}^{c_1}M_{c_2})^{-1}\\big) \\, J_c,
 
     returned with rows (angular; linear) and columns in loop order. At a
     closed configuration the log Jacobian is the identity.
@@ -130,8 +136,9 @@ def _check_active_rates(robot: KnotManipulator, active_rates: ArrayLike) -> NDAr
         rates = np.full(0, np.nan)
     if rates.shape != (count,) or not np.all(np.isfinite(rates)):
         raise InputError(
-            "active_rates", active_rates, f"{count} finite rates for the active joints "
-            f"{robot.active} in loop order [rad/s]"
+            "active_rates",
+            active_rates,
+            f"{count} finite rates for the active joints {robot.active} in loop order [rad/s]",
         )
     return rates
 
@@ -143,7 +150,9 @@ def _solve_passive(
     jp = jacobian[:, passive]
     sigma = np.linalg.svd(normalise_lengths(jp, robot.knot.scale), compute_uv=False)
     if sigma[-1] <= SINGULAR_TOLERANCE * sigma[0]:
-        admissible = admissible_active_sets_from_jacobian(robot, jacobian, limit=ADMISSIBLE_HINT_COUNT)
+        admissible = admissible_active_sets_from_jacobian(
+            robot, jacobian, limit=ADMISSIBLE_HINT_COUNT
+        )
         raise SingularActiveSetError(robot.active, float(sigma[-1]), admissible)
     return np.asarray(-np.linalg.solve(jp, jacobian[:, active] @ rates), dtype=float)
 
@@ -219,8 +228,10 @@ def admissible_active_sets_from_jacobian(
     count = math.comb(n, LOOP_CONSTRAINTS)
     if count > MAX_ACTIVE_SET_CANDIDATES and limit is None:
         raise InputError(
-            "robot", robot, f"a knot with at most {MAX_ACTIVE_SET_CANDIDATES} candidate active sets "
-            f"(n = {n} has C({n}, 6) = {count}); pass limit= to stop after the first few"
+            "robot",
+            robot,
+            f"a knot with at most {MAX_ACTIVE_SET_CANDIDATES} candidate active sets "
+            f"(n = {n} has C({n}, 6) = {count}); pass limit= to stop after the first few",
         )
     scaled = normalise_lengths(jacobian, robot.knot.scale)
     found: list[str] = []
@@ -272,7 +283,9 @@ def default_active_set(robot: KnotManipulator) -> tuple[int, ...]:
     nearest = _nearest_joints(robot.n, robot.fixed_link)
     jacobian = _closed_jacobian(robot, None)
     passive = [i for i in range(robot.n) if i not in nearest]
-    sigma = np.linalg.svd(normalise_lengths(jacobian[:, passive], robot.knot.scale), compute_uv=False)
+    sigma = np.linalg.svd(
+        normalise_lengths(jacobian[:, passive], robot.knot.scale), compute_uv=False
+    )
     if sigma[-1] > SINGULAR_TOLERANCE * sigma[0]:
         return nearest
     first = admissible_active_sets_from_jacobian(robot, jacobian, limit=1)

@@ -7,6 +7,7 @@ import pytest
 
 import lkm_pin
 
+
 @pytest.fixture(scope="session")
 def paper_knot() -> lkm_pin.LatticeKnot:
     return lkm_pin.trefoil(150, 100, 50)

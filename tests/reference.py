@@ -10,11 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
 import lkm_pin
 
 #: (a, b, c) triples with a + c = 2 b (the closing family), c on both sides of b.
-CLOSING_DIMENSIONS = [(150.0, 100.0, 50.0), (3.0, 2.0, 1.0), (1.2, 1.0, 0.8), (0.5, 1.0, 1.5),
-                      (7.0, 5.0, 3.0)]
+CLOSING_DIMENSIONS = [
+    (150.0, 100.0, 50.0),
+    (3.0, 2.0, 1.0),
+    (1.2, 1.0, 0.8),
+    (0.5, 1.0, 1.5),
+    (7.0, 5.0, 3.0),
+]
 
 #: Tolerance of comparisons between two exact derivations (relative to the knot size).
 EXACT = 1e-9
@@ -59,7 +65,7 @@ def adjoint(M: pin.SE3, screw: np.ndarray) -> np.ndarray:
 
 
 def exp_screw(screw: np.ndarray, angle: float) -> pin.SE3:
-    """exp of a unit screw (w; v) times angle, through pin.exp6 (which takes (v; w))."""
+    """Exp of a unit screw (w; v) times angle, through pin.exp6 (which takes (v; w))."""
     return pin.exp6(pin.Motion(screw[3:] * angle, screw[:3] * angle))
 
 

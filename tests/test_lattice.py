@@ -9,7 +9,6 @@ import pytest
 
 import lkm_pin
 from lkm_pin.errors import ClosureConditionError, KnotGeometryError
-
 from reference import CLOSING_DIMENSIONS, paper_axes, paper_moments
 
 
@@ -32,8 +31,20 @@ def test_trefoil_link_lengths_match_paper_assignment(dims):
     """Links GH, CD, KL have length a; AB, EF, IJ c; the other six b."""
     a, b, c = dims
     knot = lkm_pin.trefoil(*dims)
-    expected = {"GH": a, "CD": a, "KL": a, "AB": c, "EF": c, "IJ": c,
-                "LA": b, "BC": b, "DE": b, "FG": b, "HI": b, "JK": b}
+    expected = {
+        "GH": a,
+        "CD": a,
+        "KL": a,
+        "AB": c,
+        "EF": c,
+        "IJ": c,
+        "LA": b,
+        "BC": b,
+        "DE": b,
+        "FG": b,
+        "HI": b,
+        "JK": b,
+    }
     got = {knot.link_name(k): knot.link_lengths[k] for k in range(12)}
     assert got.keys() == expected.keys()
     for name, length in expected.items():
@@ -75,7 +86,7 @@ def test_eq5_axes_do_not_close_otherwise(dims):
 
 @pytest.mark.parametrize("dims", [(150.0, 100.0, 60.0), (1.0, 1.0, 0.5), (100.0, 100.0, 50.0)])
 def test_trefoil_rejects_non_closing_lengths(dims):
-    """a + c != 2 b is a ClosureConditionError naming the condition and the values."""
+    """A + c != 2 b is a ClosureConditionError naming the condition and the values."""
     with pytest.raises(ClosureConditionError) as info:
         lkm_pin.trefoil(*dims)
     message = str(info.value)
@@ -88,8 +99,13 @@ def test_trefoil_rejects_non_closing_lengths(dims):
 
 @pytest.mark.parametrize(
     ("dims", "name"),
-    [((0.0, 100.0, 50.0), "a"), ((150.0, -1.0, 50.0), "b"), ((150.0, 100.0, math.nan), "c"),
-     ((math.inf, 100.0, 50.0), "a"), (("150", 100.0, 50.0), "a")],
+    [
+        ((0.0, 100.0, 50.0), "a"),
+        ((150.0, -1.0, 50.0), "b"),
+        ((150.0, 100.0, math.nan), "c"),
+        ((math.inf, 100.0, 50.0), "a"),
+        (("150", 100.0, 50.0), "a"),
+    ],
 )
 def test_trefoil_rejects_bad_lengths(dims, name):
     """Non-positive, non-finite or non-numeric lengths are rejected, naming the length."""
@@ -98,7 +114,7 @@ def test_trefoil_rejects_bad_lengths(dims, name):
 
 
 def test_trefoil_rejects_equal_lengths():
-    """a = b = c closes but puts joint G on joint A: rejected as not embedded."""
+    """A = b = c closes but puts joint G on joint A: rejected as not embedded."""
     with pytest.raises(ClosureConditionError, match="joint G falls on joint A"):
         lkm_pin.trefoil(1.0, 1.0, 1.0)
 
@@ -121,7 +137,10 @@ SQUARE_PLUS = [(0, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)]
     ("points", "match"),
     [
         ([(0, 0, 0), (1, 0, 0), (1, 1, 0)], "at least 4 sticks"),
-        ([(0, 0, 0), (2, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)], r"stick 1 \(B->C\) has zero length"),
+        (
+            [(0, 0, 0), (2, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)],
+            r"stick 1 \(B->C\) has zero length",
+        ),
         ([(0, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 1)], r"stick 2 \(C->D\) .* not along a lattice"),
         ([(0, 0, 0), (1, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)], "collinear.*merge"),
         ([(0, 0, 0), (2, 0, 0), (2, 2, 0), (1, 2, 0), (1, -1, 0), (0, -1, 0)], "touch or cross"),

@@ -10,7 +10,6 @@ import pytest
 import lkm_pin
 from lkm_pin.errors import ActiveSetError, InputError, NotClosedError, SingularActiveSetError
 from lkm_pin.velocity import compute_closure_error_jacobian
-
 from reference import CLOSING_DIMENSIONS, EXACT, paper_jacobian, poe_reference
 
 #: Central-difference step [rad] and the agreement expected of it (O(h^2) truncation).
@@ -25,8 +24,9 @@ PAPER_PASSIVE = [3, 4, 5, 6, 7, 8]
 def test_loop_jacobian_equals_eq5_screws(dims):
     """At home Pinocchio's constraint Jacobian, mapped to (w; v_O), is the paper's Eq. 7."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(*dims))
-    np.testing.assert_allclose(robot.loop_jacobian(), paper_jacobian(*dims),
-                               rtol=0, atol=EXACT * max(dims))
+    np.testing.assert_allclose(
+        robot.loop_jacobian(), paper_jacobian(*dims), rtol=0, atol=EXACT * max(dims)
+    )
 
 
 @pytest.mark.parametrize("cut", range(12))
@@ -86,8 +86,11 @@ def test_results_are_identical_for_every_cut(paper_knot, paper_robot, cut):
     rates = [1, 2, 3, 4, 5, 6]
     np.testing.assert_allclose(robot.loop_jacobian(), paper_robot.loop_jacobian(), atol=1e-12)
     np.testing.assert_allclose(robot.joint_rates(rates), paper_robot.joint_rates(rates), atol=1e-10)
-    np.testing.assert_allclose(robot.end_effector_twist(rates).vector,
-                               paper_robot.end_effector_twist(rates).vector, atol=1e-9)
+    np.testing.assert_allclose(
+        robot.end_effector_twist(rates).vector,
+        paper_robot.end_effector_twist(rates).vector,
+        atol=1e-9,
+    )
     assert robot.mobility() == paper_robot.mobility()
 
 
@@ -168,15 +171,18 @@ def test_bad_active_rates_are_rejected(paper_robot, rates):
         paper_robot.passive_rates(rates)
 
 
-@pytest.mark.parametrize("active", ["ABCJK", "ABCJKLM", "ABCJKK", "ABCJKZ", 42, ["A", 1, "C", "J", "K", 99]])
+@pytest.mark.parametrize(
+    "active", ["ABCJK", "ABCJKLM", "ABCJKK", "ABCJKZ", 42, ["A", 1, "C", "J", "K", 99]]
+)
 def test_bad_active_sets_are_rejected(paper_knot, active):
     """Unknown, repeated or too few/many active joints are an ActiveSetError."""
     with pytest.raises(ActiveSetError, match="6 distinct joints"):
         lkm_pin.KnotManipulator(paper_knot, active=active)
 
 
-@pytest.mark.parametrize("active", ["A B C J K L", "A,B,C,J,K,L", ["L", "K", "J", "C", "B", "A"],
-                                    [0, 1, 2, 9, 10, 11]])
+@pytest.mark.parametrize(
+    "active", ["A B C J K L", "A,B,C,J,K,L", ["L", "K", "J", "C", "B", "A"], [0, 1, 2, 9, 10, 11]]
+)
 def test_active_set_forms_are_equivalent(paper_knot, active):
     """Labels as a string, a list or indices, in any order, name the same set."""
     assert lkm_pin.KnotManipulator(paper_knot, active=active).active == "ABCJKL"
