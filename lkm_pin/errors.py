@@ -82,7 +82,7 @@ class SingularActiveSetError(LKMError, ValueError):
         super().__init__(
             f"active set {active!r} is singular at this configuration: its passive "
             f"Jacobian J_p has smallest singular value {smallest_singular_value:.3g} "
-            f"(length-normalised); {hint}"
+            f"(relative to the largest, lengths normalised); {hint}"
         )
         self.active = active
         self.smallest_singular_value = smallest_singular_value

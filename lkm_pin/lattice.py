@@ -25,6 +25,7 @@ import math
 import string
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -145,33 +146,33 @@ class LatticeKnot:
         """Number of sticks (= joints = links)."""
         return int(self.vertices.shape[0])
 
-    @property
+    @cached_property
     def sticks(self) -> NDArray[np.float64]:
         """(n, 3) stick vectors d_i = V_{i+1} - V_i; stick i is link i + 1 [length]."""
-        return np.roll(self.vertices, -1, axis=0) - self.vertices
+        return _read_only(np.roll(self.vertices, -1, axis=0) - self.vertices)
 
-    @property
+    @cached_property
     def lengths(self) -> NDArray[np.float64]:
         """(n,) stick lengths; lengths[i] is the length of link i + 1 [length]."""
-        return np.linalg.norm(self.sticks, axis=1)
+        return _read_only(np.linalg.norm(self.sticks, axis=1))
 
     @property
     def link_lengths(self) -> NDArray[np.float64]:
         """(n,) link lengths in link order: link k runs from joint k - 1 to joint k."""
         return np.roll(self.lengths, 1)
 
-    @property
+    @cached_property
     def scale(self) -> float:
         """Longest stick, the length used to make tolerances unit-free [length]."""
         return float(self.lengths.max())
 
-    @property
+    @cached_property
     def home_axes(self) -> NDArray[np.float64]:
         """(n, 3) unit joint axes at home, each along the positive lattice direction."""
         incoming = np.roll(self.sticks, 1, axis=0)
         normals = np.cross(incoming, self.sticks)
         axes = np.abs(normals) / np.linalg.norm(normals, axis=1, keepdims=True)
-        return np.asarray(np.round(axes), dtype=float)
+        return _read_only(np.asarray(np.round(axes), dtype=float))
 
     @property
     def turning_angles(self) -> NDArray[np.float64]:
@@ -205,6 +206,11 @@ class LatticeKnot:
 
     def __repr__(self) -> str:
         return f"LatticeKnot(name={self.name!r}, n={self.n}, labels={''.join(self.labels)!r})"
+
+
+def _read_only(array: NDArray[np.float64]) -> NDArray[np.float64]:
+    array.setflags(write=False)
+    return array
 
 
 def _axis_of(vector: NDArray[np.float64], tol: float) -> int | None:

@@ -80,6 +80,9 @@ class KnotManipulator:
         data: Pinocchio data.
         constraint_model: The closure weld, ``pin.FrameAnchorConstraintModel``.
         constraint_data: Its data.
+        active_columns: Loop indices of the active joints (read-only array,
+            ascending): ``J[:, robot.active_columns]`` is J_a.
+        passive_columns: Same for the passive joints: J_p.
     """
 
     knot: LatticeKnot
@@ -88,6 +91,8 @@ class KnotManipulator:
     data: pin.Data
     constraint_model: pin.FrameAnchorConstraintModel
     constraint_data: pin.FrameAnchorConstraintData
+    active_columns: NDArray[np.intp]
+    passive_columns: NDArray[np.intp]
 
     def __init__(
         self,
@@ -239,6 +244,7 @@ class KnotManipulator:
         self._ee_frame = model.getFrameId(ee_name)
         self._joint_ids = tuple(int(j) for j in joint_ids)
         self._idx_v = np.array([model.joints[j].idx_v for j in joint_ids])
+        self._idx_v.setflags(write=False)
         nqs = np.array([model.joints[j].nq for j in joint_ids])
         idx_q = np.array([model.joints[j].idx_q for j in joint_ids])
         self._revolute = np.flatnonzero(nqs == 1)
@@ -337,6 +343,10 @@ class KnotManipulator:
     def _set_active(self, indices: tuple[int, ...]) -> None:
         self._active = indices
         self._passive = tuple(i for i in range(self.n) if i not in indices)
+        self.active_columns = np.array(self._active)
+        self.passive_columns = np.array(self._passive)
+        self.active_columns.setflags(write=False)
+        self.passive_columns.setflags(write=False)
 
     # ------------------------------------------------------------------ index maps
 
@@ -347,12 +357,12 @@ class KnotManipulator:
     def check_configuration(self, q: ArrayLike | None) -> NDArray[np.float64]:
         """Validate a loop-order configuration (None means home) and return it as an array."""
         if q is None:
-            return self.neutral()
+            return np.zeros(self.n)
         try:
             arr = np.asarray(q, dtype=float)
         except (TypeError, ValueError):
             arr = np.full(0, np.nan)
-        if arr.shape != (self.n,) or not np.all(np.isfinite(arr)):
+        if arr.shape != (self.n,) or not np.isfinite(arr).all():
             raise InputError(
                 "q", q, f"{self.n} finite joint angles in loop order {''.join(self.labels)} [rad]"
             )
@@ -378,9 +388,13 @@ class KnotManipulator:
         angles[self._continuous] = np.arctan2(qp[self._idx_q_cos + 1], qp[self._idx_q_cos])
         return angles
 
-    def velocity_columns(self) -> NDArray[np.int_]:
-        """Pinocchio velocity index of each joint in loop order (columns of a 6 x nv Jacobian)."""
-        return self._idx_v.copy()
+    def velocity_columns(self) -> NDArray[np.intp]:
+        """Pinocchio velocity index of each joint in loop order (read-only).
+
+        ``J[:, robot.velocity_columns()]`` reorders the columns of a 6 x nv
+        Pinocchio Jacobian into loop order.
+        """
+        return self._idx_v
 
     # ------------------------------------------------------------------ kinematics
 

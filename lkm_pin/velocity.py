@@ -29,6 +29,7 @@ import itertools
 import math
 from typing import TYPE_CHECKING, NamedTuple
 
+import eigenpy
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
@@ -40,8 +41,15 @@ from .screws import Twist, swap_halves
 if TYPE_CHECKING:
     from .manipulator import KnotManipulator
 
-#: Smallest singular value of a length-normalised J_p (or J) counted as non-zero.
+#: Smallest singular value of a length-normalised J_p (or J), relative to the
+#: largest, counted as non-zero.
 SINGULAR_TOLERANCE = 1e-9
+
+#: Eigen's Jacobi SVD with U and V, so that one decomposition both decides
+#: singularity and solves (a 6 x 6 costs far less than numpy's call overhead).
+_SVD_UV = int(eigenpy.DecompositionOptions.ComputeFullU) | int(
+    eigenpy.DecompositionOptions.ComputeFullV
+)
 
 #: How many admissible active sets a singular-set error lists.
 ADMISSIBLE_HINT_COUNT = 5
@@ -86,8 +94,8 @@ def compute_loop_jacobian(
     oMc1 = (
         robot.data.oMi[robot.constraint_model.joint1_id] * robot.constraint_model.joint1_placement
     )
-    spatial = -oMc1.toActionMatrix() @ jacobian
-    return np.asarray(swap_halves(spatial)[:, robot.velocity_columns()], dtype=float)
+    to_paper = -swap_halves(oMc1.toActionMatrix())
+    return np.asarray(to_paper @ jacobian[:, robot.velocity_columns()], dtype=float)
 
 
 def compute_closure_error_jacobian(
@@ -146,15 +154,16 @@ def _check_active_rates(robot: KnotManipulator, active_rates: ArrayLike) -> NDAr
 def _solve_passive(
     robot: KnotManipulator, jacobian: NDArray[np.float64], rates: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    active, passive = list(robot.active_indices), list(robot.passive_indices)
-    jp = jacobian[:, passive]
-    sigma = np.linalg.svd(normalise_lengths(jp, robot.knot.scale), compute_uv=False)
+    # Decompose the length-normalised system D J_p x = -D J_a rates (same solution x).
+    scaled = normalise_lengths(jacobian, robot.knot.scale)
+    svd = eigenpy.HhJacobiSVD(scaled[:, robot.passive_columns], _SVD_UV)
+    sigma = svd.singularValues()
     if sigma[-1] <= SINGULAR_TOLERANCE * sigma[0]:
         admissible = admissible_active_sets_from_jacobian(
             robot, jacobian, limit=ADMISSIBLE_HINT_COUNT
         )
-        raise SingularActiveSetError(robot.active, float(sigma[-1]), admissible)
-    return np.asarray(-np.linalg.solve(jp, jacobian[:, active] @ rates), dtype=float)
+        raise SingularActiveSetError(robot.active, float(sigma[-1] / sigma[0]), admissible)
+    return np.asarray(svd.solve(-(scaled[:, robot.active_columns] @ rates)), dtype=float)
 
 
 def compute_passive_rates(
@@ -184,8 +193,8 @@ def compute_joint_rates(
     """All n joint rates in loop order, active ones as given [rad/s]."""
     rates = _check_active_rates(robot, active_rates)
     full = np.empty(robot.n)
-    full[list(robot.active_indices)] = rates
-    full[list(robot.passive_indices)] = _solve_passive(robot, _closed_jacobian(robot, q), rates)
+    full[robot.active_columns] = rates
+    full[robot.passive_columns] = _solve_passive(robot, _closed_jacobian(robot, q), rates)
     return full
 
 

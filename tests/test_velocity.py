@@ -6,6 +6,8 @@ import itertools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import lkm_pin
 from lkm_pin.errors import ActiveSetError, InputError, NotClosedError, SingularActiveSetError
@@ -206,3 +208,19 @@ def test_bad_configuration_is_rejected(paper_robot, q):
 def test_default_active_set_is_the_papers(paper_knot):
     """With no active set given, the trefoil is actuated at ABCJKL (next to the fixed link)."""
     assert lkm_pin.KnotManipulator(paper_knot).active == "ABCJKL"
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    b=st.floats(min_value=0.1, max_value=1000.0),
+    ratio=st.floats(min_value=0.02, max_value=1.98).filter(lambda r: abs(r - 1.0) > 0.02),
+)
+def test_loop_jacobian_equals_eq5_for_any_closing_trefoil(b, ratio):
+    """Property: for every closing (a, b, c) = (2b - c, b, c), Pinocchio's J is Eq. 7."""
+    c = ratio * b
+    a = 2 * b - c
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(a, b, c))
+    np.testing.assert_allclose(
+        robot.loop_jacobian(), paper_jacobian(a, b, c), rtol=0, atol=EXACT * max(a, b, c)
+    )
+    assert robot.mobility() == (6, 6)
