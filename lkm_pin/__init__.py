@@ -1,13 +1,16 @@
 """lkm-pin: lattice knots as closed-loop revolute manipulators, analysed with Pinocchio."""
 
+from .closure import ClosureResult, SingularityReport
 from .errors import (
     ActiveSetError,
     ClosureConditionError,
+    ClosureError,
     InputError,
     KnotGeometryError,
     LKMError,
     NotClosedError,
     SingularActiveSetError,
+    TrackingError,
     URDFError,
 )
 from .lattice import LatticeKnot, trefoil
@@ -20,6 +23,8 @@ __version__ = "0.1.0"
 __all__ = [
     "ActiveSetError",
     "ClosureConditionError",
+    "ClosureError",
+    "ClosureResult",
     "InputError",
     "KnotGeometryError",
     "KnotManipulator",
@@ -28,6 +33,8 @@ __all__ = [
     "Mobility",
     "NotClosedError",
     "SingularActiveSetError",
+    "SingularityReport",
+    "TrackingError",
     "Twist",
     "URDFError",
     "__version__",

@@ -109,3 +109,61 @@ class NotClosedError(LKMError, ValueError):
 
 class URDFError(LKMError, ValueError):
     """A URDF file or string cannot be read as a lattice knot manipulator."""
+
+
+class ClosureError(LKMError):
+    """The loop-closure solve failed or ended at a singular passive Jacobian.
+
+    Attributes:
+        reason: What went wrong, in words.
+        iterations: Iterations used.
+        error_norm: Norm of the 6D closure error reached (linear part in length units).
+        smallest_singular_value: sigma_min / sigma_max of the length-normalised
+            passive Jacobian at the last iterate.
+    """
+
+    def __init__(
+        self, reason: str, iterations: int, error_norm: float, smallest_singular_value: float
+    ) -> None:
+        super().__init__(
+            f"loop closure failed: {reason} (after {iterations} iterations, closure error "
+            f"{error_norm:.3g}, smallest singular value of J_p {smallest_singular_value:.3g})"
+        )
+        self.reason = reason
+        self.iterations = iterations
+        self.error_norm = error_norm
+        self.smallest_singular_value = smallest_singular_value
+
+
+class TrackingError(LKMError):
+    """Path tracking stopped before the end of the path.
+
+    Attributes:
+        reason: Why it stopped (approaching singularity, corrector failure...).
+        step: Index of the path row that could not be reached.
+        smallest_singular_value: sigma_min / sigma_max of the normalised J_p at
+            the nearest approach, ``last_configuration``.
+        configurations: (step, n) configurations of the rows tracked so far, loop order.
+        last_configuration: The furthest closed configuration reached (on the
+            way from row step - 1 towards row step), loop order.
+    """
+
+    def __init__(
+        self,
+        reason: str,
+        step: int,
+        smallest_singular_value: float,
+        configurations: object,
+        last_configuration: object,
+    ) -> None:
+        super().__init__(
+            f"tracking stopped before path row {step}: {reason}; the furthest configuration "
+            f"reached has smallest singular value of J_p {smallest_singular_value:.3g} "
+            "(rows tracked so far are in .configurations, the furthest point in "
+            ".last_configuration)"
+        )
+        self.reason = reason
+        self.step = step
+        self.smallest_singular_value = smallest_singular_value
+        self.configurations = configurations
+        self.last_configuration = last_configuration

@@ -35,6 +35,7 @@ from .urdf import (
 )
 
 if TYPE_CHECKING:
+    from .closure import ClosureProblem, SingularityReport
     from .screws import Twist
     from .velocity import Mobility
 
@@ -93,6 +94,7 @@ class KnotManipulator:
     constraint_data: pin.FrameAnchorConstraintData
     active_columns: NDArray[np.intp]
     passive_columns: NDArray[np.intp]
+    _closure_problem: ClosureProblem | None
 
     def __init__(
         self,
@@ -341,6 +343,7 @@ class KnotManipulator:
         self.urdf = self._emit(self._layout.cut)
 
     def _set_active(self, indices: tuple[int, ...]) -> None:
+        self._closure_problem = None  # solver cache of lkm_pin.closure, per active set
         self._active = indices
         self._passive = tuple(i for i in range(self.n) if i not in indices)
         self.active_columns = np.array(self._active)
@@ -470,6 +473,38 @@ class KnotManipulator:
         from .velocity import compute_mobility
 
         return compute_mobility(self, q)
+
+    # ------------------------------------------------------------------ finite motion
+
+    def solve_closure(
+        self, active_angles: ArrayLike, q_guess: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """All joint angles closing the loop for these active angles; see :func:`lkm_pin.closure.solve`."""
+        from .closure import solve
+
+        return solve(self, active_angles, q_guess).q
+
+    def assembly_modes(
+        self, active_angles: ArrayLike, starts: int = 256, seed: int = 0
+    ) -> list[NDArray[np.float64]]:
+        """Distinct closed configurations for these active angles; see :func:`lkm_pin.closure.assembly_modes`."""
+        from .closure import assembly_modes
+
+        return [mode.q for mode in assembly_modes(self, active_angles, starts, seed)]
+
+    def track(
+        self, active_path: ArrayLike, q_start: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """(T, n) configurations along a path of active angles; see :func:`lkm_pin.closure.track`."""
+        from .closure import track
+
+        return track(self, active_path, q_start)
+
+    def singularity(self, q: ArrayLike | None = None) -> SingularityReport:
+        """Singular values of J_p and of the loop Jacobian at q; see :func:`lkm_pin.closure.compute_singularity`."""
+        from .closure import compute_singularity
+
+        return compute_singularity(self, q)
 
     # ------------------------------------------------------------------ URDF
 

@@ -1,0 +1,120 @@
+"""Closure solve, path tracking and velocity analysis, timed against baselines in one run.
+
+Run: python benchmarks/bench_closure.py [--samples N]   (needs scipy: pip install scipy)
+
+For seeded random active angles within +-0.2 rad of home (those for which a
+closed configuration exists), it reports the median time of:
+
+* ``solve_closure`` from home, next to (a) ``scipy.optimize.least_squares`` on
+  the same residual (the 6D closure error as a function of the passive angles,
+  evaluated with Pinocchio's forward kinematics and the constraint), from the
+  same start, with its default 2-point Jacobian and xtol = ftol = gtol = 1e-14,
+  and (b) the bare Pinocchio calls of one Newton iteration
+  (computeJointJacobians, the constraint's calc with log6, getConstraintJacobian, Jlog6);
+* one ``track`` step (a 1000-row path, time per row) and the whole 1000 rows;
+* the velocity analysis (``joint_rates``) at home.
+
+Ratios are of medians measured in this run; iteration counts are means.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import least_squares
+
+import lkm_pin
+from lkm_pin import closure
+
+
+def median_time(fn: Callable[[], object], repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--samples", type=int, default=200)
+    args = parser.parse_args()
+
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
+    model, data = robot.model, robot.data
+    cm, cd = robot.constraint_model, robot.constraint_data
+    rng = np.random.default_rng(0)
+    candidates = rng.uniform(-0.2, 0.2, (args.samples, 6))
+    inputs = []
+    for a in candidates:
+        try:
+            robot.solve_closure(a)
+            inputs.append(a)
+        except lkm_pin.ClosureError:
+            pass
+    print(f"trefoil a, b, c = 150, 100, 50; {len(inputs)} of {len(candidates)} random active "
+          "inputs within +-0.2 rad close (the others have no closed configuration near home)")
+
+    # (b) bare Pinocchio calls of one iteration, at home
+    q_pin = robot.to_pinocchio(np.zeros(12))
+
+    def bare() -> None:
+        pin.computeJointJacobians(model, data, q_pin)
+        cm.calc(model, data, cd)  # includes log6 of c1Mc2
+        J = pin.getConstraintJacobian(model, data, cm, cd)
+        pin.Jlog6(cd.c1Mc2.inverse()) @ J
+
+    t_bare = statistics.median(median_time(bare, 200) for _ in range(5))
+
+    # solve_closure
+    iterations = [closure.solve(robot, a).iterations for a in inputs]
+    t_solve = statistics.median(median_time(lambda a=a: robot.solve_closure(a), 5) for a in inputs)
+
+    # (a) scipy least_squares on the same residual, same start
+    def scipy_solve(a: np.ndarray) -> object:
+        q = np.zeros(12)
+        q[robot.active_columns] = a
+
+        def residual(x: np.ndarray) -> np.ndarray:
+            q[robot.passive_columns] = x
+            pin.forwardKinematics(model, data, robot.to_pinocchio(q))
+            cm.calc(model, data, cd)
+            return np.array(cd.constraint_position_error)
+
+        return least_squares(residual, np.zeros(6), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+
+    scipy_runs = [scipy_solve(a) for a in inputs]
+    scipy_nfev = float(np.mean([r.nfev for r in scipy_runs]))
+    scipy_err = max(float(np.linalg.norm(r.fun)) for r in scipy_runs)
+    t_scipy = statistics.median(median_time(lambda a=a: scipy_solve(a), 1) for a in inputs[:50])
+
+    # tracking: 1000 rows from home towards a reachable input
+    target = inputs[int(np.argmax([np.abs(a).max() for a in inputs]))] * 0.5
+    path = np.linspace(0.0, 1.0, 1001)[:, None] * target
+    t_track = median_time(lambda: robot.track(path), 5)
+
+    # velocity analysis
+    t_rates = median_time(lambda: robot.joint_rates(np.arange(1.0, 7.0)), 2000)
+
+    print(f"{'':34}{'median':>12}{'ratio':>12}")
+    print(f"{'bare Pinocchio calls, 1 iteration':34}{t_bare * 1e6:10.1f}us{1.0:11.1f}x")
+    print(f"{'solve_closure':34}{t_solve * 1e6:10.1f}us{t_solve / t_bare:11.1f}x   "
+          f"{np.mean(iterations):.2f} iterations")
+    print(f"{'scipy least_squares (2-point)':34}{t_scipy * 1e6:10.1f}us{t_scipy / t_bare:11.1f}x   "
+          f"{scipy_nfev:.1f} evaluations, final error <= {scipy_err:.1e}")
+    print(f"{'track, per row (1000 rows)':34}{t_track / 1000 * 1e6:10.1f}us"
+          f"{t_track / 1000 / t_bare:11.1f}x   whole path {t_track * 1e3:.1f} ms")
+    print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
+    print(f"solve_closure is {t_scipy / t_solve:.0f}x faster than scipy least_squares, and "
+          f"{t_solve / t_bare:.1f}x the bare calls of one iteration "
+          f"({t_solve / t_bare / np.mean(iterations):.1f}x per iteration)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,574 @@
+r"""Finite motion: position-level loop closure, assembly modes, path tracking, singularities.
+
+With the active angles fixed, the six passive angles :math:`q_p` must make the
+closure error vanish,
+
+.. math:: e(q) = \log_6\big({}^{c_1}M_{c_2}(q)\big) = 0 \in \mathbb{R}^6,
+
+the log of the weld's relative placement (Pinocchio's constraint position
+error, ordered (linear; angular), linear part in length units). Its exact
+derivative is :math:`\partial e / \partial q = J_{\log_6}(({}^{c_1}M_{c_2})^{-1}) J_c`
+with J_c Pinocchio's constraint Jacobian. :func:`solve` runs a damped Newton
+iteration on the passive columns,
+
+.. math:: E_p \, \Delta q_p = -e, \qquad E_p = D \, \partial e / \partial q_p,
+
+where D divides the linear rows by the longest stick L so that the step and
+the convergence tests do not depend on the unit of length. A Newton step that
+does not reduce :math:`\lVert D e \rVert` enough is shortened by backtracking
+(Armijo's rule). Convergence means :math:`\lVert e \rVert \le 10^{-10}` and
+:math:`\lVert D e \rVert \le 10^{-10}` (:data:`SOLVE_TOLERANCE`).
+
+:func:`track` follows one branch of solutions along a path of active angles:
+the predictor is the velocity analysis (Eq. 10) applied to the step, the
+corrector is the same Newton iteration; a step whose corrector struggles is
+halved. Tracking stops, with a report, before the passive Jacobian becomes
+singular or changes the sign of its determinant (which would mean passing
+through a singularity onto another branch).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import eigenpy
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ClosureError, InputError, TrackingError
+from .velocity import SINGULAR_TOLERANCE, compute_loop_jacobian, normalise_lengths
+
+if TYPE_CHECKING:
+    from .manipulator import KnotManipulator
+
+#: Closure accuracy demanded of a solution: raw and length-normalised error norms.
+SOLVE_TOLERANCE = 1e-10
+#: Iteration budget of :func:`solve`.
+MAX_ITERATIONS = 60
+#: Iteration budget of one corrector in :func:`track` before the step is halved.
+CORRECTOR_ITERATIONS = 8
+#: Chord iterations (reusing the last LU factors) a tracking corrector tries first,
+#: each required to shrink the error by CHORD_CONTRACTION.
+CHORD_ITERATIONS = 4
+CHORD_CONTRACTION = 0.25
+#: How many times a tracking step may be halved before tracking gives up.
+MAX_HALVINGS = 12
+#: Tracking stops when sigma_min / sigma_max of the normalised J_p falls below this.
+TRACK_SINGULAR_TOLERANCE = 1e-4
+#: A corrector may move the passive joints by at most this fraction of the predicted
+#: step (plus TRACK_ABSOLUTE_STEP) before the step counts as a possible branch jump.
+TRACK_CORRECTION_RATIO = 0.25
+TRACK_ABSOLUTE_STEP = 1e-7
+#: Distinct assembly modes differ by more than this in some joint angle [rad].
+MODE_DISTINCTION = 1e-6
+#: Sufficient-decrease factor of the damped Newton iteration (Armijo).
+_ARMIJO = 1e-4
+#: Smallest step fraction the backtracking line search tries before declaring stagnation.
+_MIN_STEP = 1.0 / 1024
+
+
+@dataclass(frozen=True)
+class ClosureResult:
+    """A closed configuration found by :func:`solve`.
+
+    Attributes:
+        q: All joint angles in loop order [rad].
+        iterations: Newton / LM iterations used.
+        error_norm: Norm of the 6D closure error at q (raw, linear part in length units).
+        smallest_singular_value: sigma_min / sigma_max of the normalised J_p at q.
+    """
+
+    q: NDArray[np.float64]
+    iterations: int
+    error_norm: float
+    smallest_singular_value: float
+
+
+@dataclass(frozen=True)
+class SingularityReport:
+    """How close a configuration is to a singularity of the chosen actuation.
+
+    Singular values are those of the Jacobians with linear rows divided by the
+    longest stick (unit-free), in descending order.
+
+    Attributes:
+        active: The active set.
+        jp_singular_values: Singular values of J_p (6,).
+        loop_singular_values: Singular values of the full 6 x n loop Jacobian (6,).
+        jp_determinant: det J_p of the unnormalised J_p [length^3].
+        condition: sigma_max / sigma_min of the normalised J_p (inf if singular).
+        length_scale: The length used to normalise [length].
+    """
+
+    active: str
+    jp_singular_values: NDArray[np.float64]
+    loop_singular_values: NDArray[np.float64]
+    jp_determinant: float
+    condition: float
+    length_scale: float
+
+    @property
+    def jp_singular(self) -> bool:
+        """Whether J_p is singular (sigma_min / sigma_max <= SINGULAR_TOLERANCE)."""
+        s = self.jp_singular_values
+        return bool(s[-1] <= SINGULAR_TOLERANCE * s[0])
+
+    @property
+    def loop_rank(self) -> int:
+        """Rank of the loop Jacobian (6 unless the whole chain is singular)."""
+        s = self.loop_singular_values
+        return int(np.sum(s > SINGULAR_TOLERANCE * s[0]))
+
+
+class ClosureProblem:
+    """The closure residual and its passive Jacobian, evaluated with few Python calls.
+
+    One is cached per manipulator and active set (:func:`closure_problem`); it
+    holds views of the robot's Pinocchio model, data and constraint and the
+    column maps, so that the solver's inner loop is Pinocchio and Eigen calls.
+    """
+
+    def __init__(self, robot: KnotManipulator) -> None:
+        self.robot = robot
+        self.model, self.data = robot.model, robot.data
+        self.cm, self.cd = robot.constraint_model, robot.constraint_data
+        columns = robot.velocity_columns()
+        self.passive = robot.passive_columns
+        self.active = robot.active_columns
+        self.passive_v = columns[self.passive]
+        self.active_v = columns[self.active]
+        self.scale = robot.knot.scale
+        self.weights = np.array([1 / self.scale] * 3 + [1.0] * 3)  # Pinocchio (lin; ang)
+        self.step = np.zeros(robot.model.nv)
+
+    def evaluate(self, q_pin: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
+        """Kinematics and joint Jacobians at q_pin; the normalised error and both norms."""
+        pin.computeJointJacobians(self.model, self.data, q_pin)
+        self.cm.calc(self.model, self.data, self.cd)
+        err = self.cd.constraint_position_error
+        werr = self.weights * err
+        return werr, math.sqrt(err.dot(err)), math.sqrt(werr.dot(werr))
+
+    def jacobian_here(self) -> NDArray[np.float64]:
+        """d e / d q (6 x nv, Pinocchio columns) after :meth:`evaluate`: Jlog6 J_c."""
+        jc = self.cm.jacobian(self.model, self.data, self.cd)
+        return np.asarray(pin.Jlog6(self.cd.c1Mc2.inverse()) @ jc)
+
+    def paper_passive(self, jp: NDArray[np.float64]) -> NDArray[np.float64]:
+        """A matrix with the singular values of the paper's normalised J_p, from d e / d q_p.
+
+        At (or within solver tolerance of) closure Jlog6 is the identity, and
+        the paper's J_p with rows (w; v_O / L) is -P W oX_c1 jp, with W the
+        weights (lin / L; ang) and P the swap of halves; the sign and P are
+        left out as they change no singular value.
+        """
+        return np.asarray(self.weights[:, None] * (self.cd.oMc1.toActionMatrix() @ jp))
+
+    def integrate(self, q_pin: NDArray[np.float64], d_passive: NDArray[np.float64],
+                  d_active: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """q_pin moved by d_passive (and d_active) on those joints, exactly on the circle."""
+        step = self.step
+        step[self.passive_v] = d_passive
+        step[self.active_v] = 0.0 if d_active is None else d_active
+        return np.asarray(pin.integrate(self.model, q_pin, step))
+
+
+def closure_problem(robot: KnotManipulator) -> ClosureProblem:
+    """The cached :class:`ClosureProblem` of a manipulator's current active set."""
+    cached = robot._closure_problem
+    if cached is None or cached.passive is not robot.passive_columns:
+        cached = ClosureProblem(robot)
+        robot._closure_problem = cached
+    return cached
+
+
+def _converged(raw: float, merit: float) -> bool:
+    return raw <= SOLVE_TOLERANCE and merit <= SOLVE_TOLERANCE
+
+
+def _singular_values(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.asarray(eigenpy.HhJacobiSVD(np.ascontiguousarray(matrix)).singularValues())
+
+
+def _sigma_ratio(matrix: NDArray[np.float64]) -> float:
+    s = _singular_values(matrix)
+    return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
+
+@dataclass
+class _Newton:
+    """Outcome of :func:`_newton`: the last iterate, evaluated (kinematics done there)."""
+
+    q_pin: NDArray[np.float64]
+    angles: NDArray[np.float64]
+    iterations: int
+    raw: float
+    merit: float
+
+
+def _newton(
+    problem: ClosureProblem,
+    q_pin: NDArray[np.float64],
+    angles: NDArray[np.float64],
+    max_iterations: int,
+    evaluated: tuple[NDArray[np.float64], float, float] | None = None,
+) -> _Newton:
+    """Damped Newton on the passive joints, updating q_pin and loop angles together.
+
+    The Newton step is damped by backtracking: the fraction alpha = 1, 1/2,
+    1/4, ... of it is taken once the normalised error drops by the factor
+    1 - 1e-4 alpha (Armijo). One kinematics pass per trial point serves both
+    that test and, once accepted, the next Jacobian. Returns at convergence,
+    when the budget runs out, or when no fraction down to 1/1024 reduces the
+    error; the Pinocchio data then hold the kinematics of the returned iterate.
+    """
+    model, cd, passive, passive_v = problem.model, problem.cd, problem.passive, problem.passive_v
+    step_v = problem.step
+    step_v[:] = 0.0
+    werr, raw, merit = problem.evaluate(q_pin) if evaluated is None else evaluated
+    angles = angles.copy()
+    iterations = 0
+    while not _converged(raw, merit) and iterations < max_iterations:
+        # Row weights do not change the Newton step, only the merit below.
+        jp = pin.Jlog6(cd.c1Mc2.inverse()) @ problem.cm.jacobian(model, problem.data, cd)[:, passive_v]
+        step = eigenpy.FullPivLU(jp).solve(-cd.constraint_position_error)
+        alpha = 1.0
+        while True:
+            step_v[passive_v] = step if alpha == 1.0 else alpha * step
+            trial = pin.integrate(model, q_pin, step_v)
+            trial_werr, trial_raw, trial_merit = problem.evaluate(trial)
+            if trial_merit <= (1.0 - _ARMIJO * alpha) * merit:  # False for nan
+                break
+            alpha *= 0.5
+            if alpha < _MIN_STEP:
+                problem.evaluate(q_pin)
+                return _Newton(q_pin, angles, iterations, raw, merit)
+        q_pin, werr, raw, merit = trial, trial_werr, trial_raw, trial_merit
+        angles[passive] += step_v[passive_v]
+        iterations += 1
+    return _Newton(q_pin, angles, iterations, raw, merit)
+
+
+def _check_active_angles(robot: KnotManipulator, active_angles: ArrayLike) -> NDArray[np.float64]:
+    count = len(robot.active_indices)
+    try:
+        values = np.asarray(active_angles, dtype=float)
+    except (TypeError, ValueError):
+        values = np.full(0, np.nan)
+    if values.shape != (count,) or not np.isfinite(values).all():
+        raise InputError(
+            "active_angles",
+            active_angles,
+            f"{count} finite angles for the active joints {robot.active} in loop order [rad]",
+        )
+    return values
+
+
+def solve(
+    robot: KnotManipulator,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None = None,
+    max_iterations: int = MAX_ITERATIONS,
+) -> ClosureResult:
+    """Close the loop: passive angles for given active angles, from a guess (default home).
+
+    Args:
+        robot: The manipulator.
+        active_angles: Angles of the active joints, ascending loop order [rad].
+        q_guess: Full loop-order configuration whose passive angles start the
+            iteration (its active angles are replaced by ``active_angles``).
+        max_iterations: Iteration budget.
+
+    Raises:
+        ClosureError: If the iteration does not reach :data:`SOLVE_TOLERANCE`
+            (no closed configuration near the guess, or none at all), or if
+            J_p is singular at the solution.
+    """
+    actives = _check_active_angles(robot, active_angles)
+    angles = robot.check_configuration(q_guess).copy()
+    angles[robot.active_columns] = actives
+    problem = closure_problem(robot)
+    out = _newton(problem, robot.to_pinocchio(angles), angles, max_iterations)
+    sigma = _sigma_ratio(problem.paper_passive(problem.jacobian_here()[:, problem.passive_v]))
+    if not _converged(out.raw, out.merit):
+        reason = (
+            "the iteration budget ran out"
+            if out.iterations >= max_iterations
+            else "no step reduces the closure error (the active angles may be unreachable "
+            "from this guess, or unreachable at all)"
+        )
+        raise ClosureError(reason, out.iterations, out.raw, sigma)
+    if sigma <= SINGULAR_TOLERANCE:
+        raise ClosureError(
+            f"the passive Jacobian J_p of {robot.active} is singular at the solution",
+            out.iterations,
+            out.raw,
+            sigma,
+        )
+    return ClosureResult(out.angles, out.iterations, out.raw, sigma)
+
+
+def compute_singularity(robot: KnotManipulator, q: ArrayLike | None = None) -> SingularityReport:
+    """Singular values, determinant and condition of J_p and of the loop Jacobian at q."""
+    J = compute_loop_jacobian(robot, q)
+    scaled = normalise_lengths(J, robot.knot.scale)
+    jp = J[:, robot.passive_columns]
+    jp_sigma = np.linalg.svd(scaled[:, robot.passive_columns], compute_uv=False)
+    loop_sigma = np.linalg.svd(scaled, compute_uv=False)
+    condition = math.inf if jp_sigma[-1] == 0.0 else float(jp_sigma[0] / jp_sigma[-1])
+    return SingularityReport(
+        active=robot.active,
+        jp_singular_values=jp_sigma,
+        loop_singular_values=loop_sigma,
+        jp_determinant=float(np.linalg.det(jp)),
+        condition=condition,
+        length_scale=robot.knot.scale,
+    )
+
+
+def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:
+    """Well spread passive-angle guesses in [-pi, pi)^6: a scrambled Halton set."""
+    primes = (2, 3, 5, 7, 11, 13)
+    rng = np.random.default_rng(seed)
+    shifts = rng.uniform(size=6)
+    points = np.empty((count, 6))
+    for d, base in enumerate(primes):
+        for i in range(count):
+            f, r, k = 1.0, 0.0, i + 1
+            while k > 0:
+                f /= base
+                r += f * (k % base)
+                k //= base
+            points[i, d] = r
+    return (np.mod(points + shifts, 1.0) - 0.5) * 2.0 * np.pi
+
+
+def wrap_angles(q: ArrayLike) -> NDArray[np.float64]:
+    """Angles wrapped to [-pi, pi)."""
+    return np.asarray(np.mod(np.asarray(q, dtype=float) + np.pi, 2.0 * np.pi) - np.pi)
+
+
+def assembly_modes(
+    robot: KnotManipulator,
+    active_angles: ArrayLike,
+    starts: int = 256,
+    seed: int = 0,
+) -> list[ClosureResult]:
+    """Distinct closed configurations for the same active angles (multi-start search).
+
+    The six passive joints form a 6R chain whose end pose the active angles
+    fix; such a chain has at most 16 real inverse-kinematics solutions. This
+    runs :func:`solve` from ``starts`` well spread passive guesses (a
+    scrambled Halton set, plus home), keeps the converged ones, wraps angles
+    to [-pi, pi) and merges solutions closer than :data:`MODE_DISTINCTION`.
+    Each returned mode is verified by its closure error. It is a search, not
+    a completeness proof: a mode with a small basin of attraction can be missed.
+
+    Returns:
+        The modes, the one nearest home first, then by distance from home.
+    """
+    actives = _check_active_angles(robot, active_angles)
+    guesses = np.zeros((starts + 1, robot.n))
+    guesses[1:, robot.passive_columns] = _spread_guesses(starts, seed)
+    found: list[ClosureResult] = []
+    for guess in guesses:
+        try:
+            result = solve(robot, actives, guess)
+        except ClosureError:
+            continue
+        q = wrap_angles(result.q)
+        if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
+            continue
+        found.append(
+            ClosureResult(q, result.iterations, result.error_norm, result.smallest_singular_value)
+        )
+    found.sort(key=lambda m: float(np.linalg.norm(m.q)))
+    return found
+
+
+class _Tracker:
+    """State of a continuation along a path of active angles.
+
+    At each solution it keeps the Jacobian J and the LU factors of J_p. A step
+    predicts the passive motion with them (Eq. 10), corrects with chord
+    iterations (the same LU factors; cheap, and contracting fast for short
+    steps), falls back to full damped Newton if those stall, then refreshes J
+    at the new solution. For the singularity monitor it keeps a reference SVD
+    of the paper's normalised J_p: by Weyl's inequality
+    |sigma_i(A + E) - sigma_i(A)| <= |E|_2 <= |E|_F, so
+    (s_min - |E|) / (s_max + |E|) bounds sigma_min / sigma_max from below
+    without a new SVD, which is computed only when that bound drops below
+    half the reference ratio or below the stopping threshold.
+    """
+
+    def __init__(self, problem: ClosureProblem, q_pin: NDArray[np.float64],
+                 angles: NDArray[np.float64]) -> None:
+        self.problem = problem
+        self.q_pin, self.angles = q_pin, angles
+        problem.evaluate(q_pin)
+        self._refresh()
+        self._set_reference(problem.paper_passive(self.J[:, problem.passive_v]))
+        self.det_sign = float(np.sign(self.lu.determinant()))
+        self.svds = 1
+
+    def _refresh(self) -> None:
+        """J and the LU of J_p at the current solution (kinematics already evaluated)."""
+        self.J = self.problem.jacobian_here()
+        self.Ja = self.J[:, self.problem.active_v]
+        self.lu = eigenpy.FullPivLU(self.J[:, self.problem.passive_v])
+
+    def exact_sigma(self) -> float:
+        """sigma_min / sigma_max of the paper's normalised J_p at the current solution."""
+        self.problem.evaluate(self.q_pin)
+        return _sigma_ratio(self.problem.paper_passive(self.J[:, self.problem.passive_v]))
+
+    def _set_reference(self, jp: NDArray[np.float64]) -> None:
+        s = _singular_values(jp)
+        self.reference, self.s_max, self.s_min = jp, float(s[0]), float(s[-1])
+        self.sigma = self.s_min / self.s_max
+
+    def advance(self, target: NDArray[np.float64]) -> str:
+        """Move the actives to target on the current branch; '' or the reason it could not."""
+        start = self.angles[self.problem.active]
+        done, piece = 0.0, 1.0
+        while True:
+            outcome = self._step(target if done + piece >= 1.0 else
+                                 start + (done + piece) * (target - start))
+            if not outcome:
+                done += piece
+                if done >= 1.0:
+                    return ""
+                piece = min(2.0 * piece, 1.0 - done)
+                continue
+            if outcome.startswith("singular"):
+                return outcome
+            piece /= 2.0
+            if piece < 0.5**MAX_HALVINGS:
+                return outcome
+
+    def _step(self, goal: NDArray[np.float64]) -> str:
+        problem = self.problem
+        passive = problem.passive
+        d_active = goal - self.angles[problem.active]
+        predicted = -self.lu.solve(self.Ja @ d_active)
+        q_pin = problem.integrate(self.q_pin, predicted, d_active)
+        werr, raw, merit = problem.evaluate(q_pin)
+        moved = predicted.copy()
+        for _ in range(CHORD_ITERATIONS):
+            if _converged(raw, merit):
+                break
+            correction = -self.lu.solve(problem.cd.constraint_position_error)
+            trial = problem.integrate(q_pin, correction)
+            trial_werr, trial_raw, trial_merit = problem.evaluate(trial)
+            if not trial_merit <= CHORD_CONTRACTION * merit:
+                break
+            q_pin, werr, raw, merit = trial, trial_werr, trial_raw, trial_merit
+            moved += correction
+        angles = self.angles.copy()
+        angles[problem.active] = goal
+        angles[passive] += moved
+        if not _converged(raw, merit):
+            problem.evaluate(q_pin)
+            out = _newton(problem, q_pin, angles, CORRECTOR_ITERATIONS, (werr, raw, merit))
+            if not _converged(out.raw, out.merit):
+                return f"the corrector did not converge (closure error {out.raw:.3g})"
+            q_pin, angles = out.q_pin, out.angles
+        correction_size = float(abs(angles[passive] - self.angles[passive] - predicted).max())
+        allowed = TRACK_CORRECTION_RATIO * float(abs(predicted).max()) + TRACK_ABSOLUTE_STEP
+        if correction_size > allowed:
+            return f"the corrector moved {correction_size:.3g} rad away from the prediction"
+        J = problem.jacobian_here()
+        lu = eigenpy.FullPivLU(J[:, problem.passive_v])
+        jp = problem.paper_passive(J[:, problem.passive_v])
+        difference = (jp - self.reference).ravel()
+        gap = math.sqrt(difference.dot(difference))
+        sigma = (self.s_min - gap) / (self.s_max + gap)
+        exact = sigma < max(TRACK_SINGULAR_TOLERANCE, 0.5 * self.sigma)
+        if exact:
+            sigma = _sigma_ratio(jp)
+            self.svds += 1
+        if float(np.sign(lu.determinant())) != self.det_sign:
+            return f"singular: det J_p changes sign within the step (sigma_min {sigma:.3g})"
+        if sigma < TRACK_SINGULAR_TOLERANCE:
+            return f"singular: sigma_min / sigma_max of J_p would fall to {sigma:.3g}"
+        if exact:
+            self._set_reference(jp)
+        self.q_pin, self.angles = q_pin, angles
+        self.J, self.Ja, self.lu = J, J[:, problem.active_v], lu
+        return ""
+
+
+def track(
+    robot: KnotManipulator,
+    active_path: ArrayLike,
+    q_start: ArrayLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> NDArray[np.float64]:
+    """Follow the branch through q_start along a path of active angles.
+
+    Args:
+        robot: The manipulator.
+        active_path: (T, n - 6) active angles, ascending loop order [rad].
+        q_start: A closed configuration whose active angles equal the path's
+            first row (default home, which needs a first row of zeros).
+        progress: Called as progress(done, total) after each path row.
+
+    Returns:
+        (T, n) configurations in loop order, the first being q_start.
+
+    Raises:
+        TrackingError: Before the passive Jacobian would become singular, or
+            if the corrector fails even on the smallest step; it carries the
+            step index, the smallest singular value and the configurations
+            tracked so far.
+    """
+    path = _check_path(robot, active_path)
+    q0 = robot.check_configuration(q_start)
+    if not np.allclose(q0[robot.active_columns], path[0], rtol=0.0, atol=1e-12):
+        raise InputError(
+            "q_start",
+            q_start,
+            f"a closed configuration whose active angles equal the path's "
+            f"first row {path[0].tolist()}",
+        )
+    problem = closure_problem(robot)
+    q_pin = robot.to_pinocchio(q0)
+    _, raw, merit = problem.evaluate(q_pin)
+    if not _converged(raw, merit):
+        raise InputError("q_start", q_start, f"a closed configuration (closure error {raw:.3g})")
+    tracker = _Tracker(problem, q_pin, q0.copy())
+    if tracker.sigma < TRACK_SINGULAR_TOLERANCE:
+        raise TrackingError(
+            "J_p is (nearly) singular at q_start", 0, tracker.sigma, np.empty((0, robot.n)), q0.copy()
+        )
+    out = np.empty((len(path), robot.n))
+    out[0] = q0
+    for t in range(1, len(path)):
+        reason = tracker.advance(path[t])
+        if reason:
+            raise TrackingError(
+                reason, t, tracker.exact_sigma(), out[:t].copy(), tracker.angles.copy()
+            )
+        out[t] = tracker.angles
+        if progress is not None:
+            progress(t, len(path) - 1)
+    return out
+
+
+def _check_path(robot: KnotManipulator, active_path: ArrayLike) -> NDArray[np.float64]:
+    count = len(robot.active_indices)
+    try:
+        path = np.asarray(active_path, dtype=float)
+    except (TypeError, ValueError):
+        path = np.full((0, 0), np.nan)
+    if path.ndim != 2 or path.shape[1] != count or len(path) < 1 or not np.isfinite(path).all():
+        raise InputError(
+            "active_path",
+            getattr(path, "shape", active_path),
+            f"a (T, {count}) array of finite active angles ({robot.active}) [rad], T >= 1",
+        )
+    return path

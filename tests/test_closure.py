@@ -1,0 +1,204 @@
+"""Finite motion: closure solve, assembly modes, tracking and singularity reports."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lkm_pin
+from lkm_pin import closure
+from lkm_pin.errors import ClosureError, InputError, TrackingError
+from reference import paper_jacobian, poe_reference
+
+#: The solve must close the loop to this (issue requirement), raw 6D norm.
+CLOSED = 1e-10
+ACTIVE, PASSIVE = [0, 1, 2, 9, 10, 11], [3, 4, 5, 6, 7, 8]
+#: A direction of active motion from home that runs into a singularity near 0.87.
+TOWARD_SINGULARITY = np.array([0.3, -0.2, 0.25, 0.1, -0.3, 0.2])
+
+
+def _reachable(robot, count, seed, spread=0.2):
+    rng = np.random.default_rng(seed)
+    found = []
+    while len(found) < count:
+        a = rng.uniform(-spread, spread, 6)
+        try:
+            found.append((a, robot.solve_closure(a)))
+        except ClosureError:
+            continue
+    return found
+
+
+@pytest.mark.parametrize("cut", [0, 5, 11])
+def test_solve_closure_closes_the_loop(paper_knot, cut):
+    """Solutions close to 1e-10, checked by the independent PoE chain; actives are kept."""
+    robot = lkm_pin.KnotManipulator(paper_knot, active="ABCJKL", cut=cut)
+    for a, q in _reachable(robot, 5, seed=cut):
+        np.testing.assert_array_equal(q[ACTIVE], a)
+        error, _ = poe_reference(paper_knot, q, cut)
+        assert np.linalg.norm(error) < CLOSED
+        assert np.linalg.norm(robot.closure_error(q)) < CLOSED
+
+
+def test_solution_does_not_depend_on_the_cut(paper_knot):
+    """The same active angles from home give the same closed configuration for any cut."""
+    a = np.array([0.1, -0.05, 0.08, 0.02, -0.1, 0.06])
+    qs = [lkm_pin.KnotManipulator(paper_knot, cut=c).solve_closure(a) for c in range(12)]
+    for q in qs[1:]:
+        np.testing.assert_allclose(q, qs[0], atol=1e-9)
+
+
+def test_solve_reports_iterations_and_singular_value(paper_robot):
+    """The result carries the iteration count, the error and sigma_min / sigma_max of J_p."""
+    result = closure.solve(paper_robot, [0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
+    assert 1 <= result.iterations <= 10
+    assert result.error_norm < CLOSED
+    report = paper_robot.singularity(result.q)
+    s = report.jp_singular_values
+    assert result.smallest_singular_value == pytest.approx(s[-1] / s[0], rel=1e-6)
+
+
+def test_home_is_a_fixed_point(paper_robot):
+    """Zero active angles from home need no iteration and return home."""
+    result = closure.solve(paper_robot, np.zeros(6))
+    assert result.iterations == 0
+    np.testing.assert_array_equal(result.q, np.zeros(12))
+
+
+def test_unreachable_input_raises_closure_error(paper_robot):
+    """Active angles with no closed configuration raise ClosureError with its numbers."""
+    a = np.full(6, np.pi / 2)
+    with pytest.raises(ClosureError) as info:
+        paper_robot.solve_closure(a)
+    error = info.value
+    assert error.iterations > 0 and error.error_norm > 1.0
+    assert np.isfinite(error.smallest_singular_value)
+    for text in ("iterations", "closure error", "smallest singular value"):
+        assert text in str(error)
+    assert paper_robot.assembly_modes(a, starts=64) == []  # no start closes it either
+
+
+def test_iteration_budget_is_reported(paper_robot):
+    """Running out of iterations is a ClosureError that says so."""
+    with pytest.raises(ClosureError, match="budget ran out .*after 1 iterations"):
+        closure.solve(paper_robot, [0.2, 0.1, -0.1, 0.1, 0.1, 0.1], max_iterations=1)
+
+
+def test_singular_passive_jacobian_at_solution_raises(paper_knot):
+    """Home closes for any active set, but with CFHIKL active J_p is singular there."""
+    robot = lkm_pin.KnotManipulator(paper_knot, active="CFHIKL")
+    with pytest.raises(ClosureError, match="singular at the solution"):
+        robot.solve_closure(np.zeros(6))
+
+
+@pytest.mark.parametrize("angles", [[0.1] * 5, [0.1] * 7, [0.1, np.nan, 0, 0, 0, 0], "abc"])
+def test_bad_active_angles_are_rejected(paper_robot, angles):
+    """Active angles of the wrong shape or non-finite are an InputError."""
+    with pytest.raises(InputError, match="6 finite angles"):
+        paper_robot.solve_closure(angles)
+
+
+def test_assembly_modes_at_home(paper_knot, paper_robot):
+    """At home the search finds distinct closed modes, home first, each verified independently."""
+    modes = closure.assembly_modes(paper_robot, np.zeros(6), starts=256)
+    assert len(modes) >= 2
+    np.testing.assert_allclose(modes[0].q, 0.0, atol=1e-9)
+    for i, mode in enumerate(modes):
+        np.testing.assert_array_equal(mode.q[ACTIVE], 0.0)
+        assert np.linalg.norm(poe_reference(paper_knot, mode.q, 5)[0]) < CLOSED
+        for other in modes[i + 1 :]:
+            assert np.max(np.abs(closure.wrap_angles(mode.q - other.q))) > 1e-3
+
+
+def test_track_follows_a_smooth_branch(paper_knot, paper_robot):
+    """Tracked configurations all close and consecutive ones stay close (no jumps)."""
+    path = np.linspace(0.0, 1.0, 201)[:, None] * (0.5 * TOWARD_SINGULARITY)
+    Q = paper_robot.track(path)
+    assert Q.shape == (201, 12)
+    np.testing.assert_array_equal(Q[:, ACTIVE], path)
+    for q in Q[::20]:
+        assert np.linalg.norm(poe_reference(paper_knot, q, 5)[0]) < CLOSED
+    steps = np.abs(np.diff(Q, axis=0)).max(axis=1)
+    assert steps.max() < 20 * np.abs(np.diff(path, axis=0)).max()
+
+
+def test_track_first_order_matches_joint_rates(paper_robot):
+    """Central differences of a tracked path equal joint_rates of the path's derivative (Eq. 10)."""
+    direction = 0.5 * TOWARD_SINGULARITY
+    h = 1e-4
+    path = np.array([(0.4 - h) * direction, 0.4 * direction, (0.4 + h) * direction])
+    start = paper_robot.solve_closure(path[0])
+    Q = paper_robot.track(path, q_start=start)
+    finite = (Q[2] - Q[0]) / (2 * h)
+    predicted = paper_robot.joint_rates(direction, Q[1])
+    np.testing.assert_allclose(finite, predicted, rtol=0, atol=1e-6 * np.abs(predicted).max())
+
+
+def test_track_stops_before_the_singularity(paper_robot):
+    """Driven into a singularity, tracking stops with the row, sigma and the path so far."""
+    path = np.linspace(0.0, 1.0, 401)[:, None] * TOWARD_SINGULARITY
+    with pytest.raises(TrackingError) as info:
+        paper_robot.track(path)
+    error = info.value
+    assert 0.8 * 400 < error.step < 0.95 * 400
+    assert "singular" in error.reason
+    assert error.configurations.shape == (error.step, 12)
+    last = error.last_configuration
+    assert paper_robot.is_closed(last) and paper_robot.is_closed(error.configurations[-1])
+    np.testing.assert_array_equal(error.configurations[:, ACTIVE], path[: error.step])
+    assert np.abs(last - error.configurations[-1]).max() < 0.1
+    s = paper_robot.singularity(last).jp_singular_values
+    assert s[-1] / s[0] == pytest.approx(error.smallest_singular_value, rel=1e-6)
+    assert s[-1] / s[0] >= closure.TRACK_SINGULAR_TOLERANCE
+    # Nearer the singularity than anywhere earlier on the path.
+    earlier = paper_robot.singularity(error.configurations[error.step // 2]).jp_singular_values
+    assert s[-1] / s[0] < 0.1 * earlier[-1] / earlier[0]
+
+
+def test_track_keeps_the_assembly_mode(paper_robot):
+    """Tracking from the second mode at home stays on that mode's branch."""
+    modes = closure.assembly_modes(paper_robot, np.zeros(6), starts=128)
+    second = modes[1].q
+    path = np.linspace(0.0, 1.0, 101)[:, None] * np.array([0.05, 0.0, 0.0, 0.0, 0.0, -0.05])
+    Q_home = paper_robot.track(path)
+    Q_second = paper_robot.track(path, q_start=second)
+    assert np.abs(closure.wrap_angles(Q_second - Q_home)).max(axis=1).min() > 1.0
+    assert np.abs(closure.wrap_angles(Q_second[-1] - second)).max() < 0.5
+
+
+def test_track_rejects_bad_starts(paper_robot):
+    """A q_start whose actives differ from the first row, or that is not closed, is refused."""
+    path = np.zeros((3, 6))
+    path[:, 0] = [0.1, 0.15, 0.2]
+    with pytest.raises(InputError, match="first row"):
+        paper_robot.track(path)
+    with pytest.raises(InputError, match="closed configuration"):
+        q = np.zeros(12)
+        q[3] = 0.3
+        paper_robot.track(np.zeros((3, 6)), q_start=q)
+    with pytest.raises(InputError, match=r"\(T, 6\) array"):
+        paper_robot.track(np.zeros((3, 5)))
+
+
+def test_singularity_report_at_home(paper_robot):
+    """The report's numbers equal an independent SVD of Eq. 7 and det J_p = -2 b^2 (b - c)."""
+    report = paper_robot.singularity()
+    J = paper_jacobian(150, 100, 50)
+    J[3:] /= 150.0
+    np.testing.assert_allclose(report.jp_singular_values,
+                               np.linalg.svd(J[:, PASSIVE], compute_uv=False), rtol=1e-12)
+    np.testing.assert_allclose(report.loop_singular_values,
+                               np.linalg.svd(J, compute_uv=False), rtol=1e-12)
+    assert report.jp_determinant == pytest.approx(-2 * 100**2 * (100 - 50), rel=1e-12)
+    s = report.jp_singular_values
+    assert np.all(np.diff(s) <= 0)
+    assert report.condition == pytest.approx(s[0] / s[-1])
+    assert not report.jp_singular and report.loop_rank == 6
+
+
+def test_singularity_report_flags_a_singular_set(paper_knot):
+    """With CFHIKL active, the report shows a singular J_p and an infinite-ish condition."""
+    report = lkm_pin.KnotManipulator(paper_knot, active="CFHIKL").singularity()
+    assert report.jp_singular
+    assert report.condition > 1e12
+    assert report.jp_determinant == pytest.approx(0.0, abs=1e-6)
