@@ -6,19 +6,27 @@ Subcommands:
 * ``lkm rates R1 ... R6``: passive rates and end-effector twist for given active rates.
 * ``lkm urdf``: write the URDF of a trefoil manipulator.
 * ``lkm info``: mobility, loop Jacobian and admissible active sets at home.
+* ``lkm solve A1 ... A6``: close the loop (``--modes``: all assembly modes found).
+* ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
+* ``lkm singular``: singular values, determinant and condition of J_p.
 """
 
 from __future__ import annotations
 
 import argparse
+import io
+import json
+import math
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from . import __version__
-from .errors import LKMError
+from .closure import assembly_modes, demo_path, line_path, solve, track
+from .errors import InputError, LKMError, TrackingError
 from .lattice import trefoil
 from .manipulator import KnotManipulator, load_urdf
 from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
@@ -144,10 +152,151 @@ def cmd_info(args: argparse.Namespace) -> int:
     with np.printoptions(suppress=True, linewidth=160, precision=6):
         print(robot.loop_jacobian())
     sets = admissible_active_sets(robot)
+    candidates = math.comb(robot.n, 6)
     print(
-        f"admissible active sets at home: {len(sets)} of the 924 candidates, e.g. "
+        f"admissible active sets at home: {len(sets)} of the {candidates} candidates, e.g. "
         + ", ".join(sets[:8])
     )
+    return 0
+
+
+def _labelled(robot: KnotManipulator, q: np.ndarray) -> str:
+    return "  ".join(f"{label}={value:+.9f}" for label, value in zip(robot.labels, q, strict=True))
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    """Close the loop for given active angles and print the configuration."""
+    robot = _robot_from_args(args)
+    if args.modes:
+        modes = assembly_modes(robot, args.angles, starts=args.starts)
+        print(
+            f"{len(modes)} assembly modes found from {args.starts + 1} starts "
+            "(a search, not a completeness proof):"
+        )
+        for k, mode in enumerate(modes):
+            print(f"mode {k}: {_labelled(robot, mode.q)}")
+            print(
+                f"        closure error {mode.error_norm:.2e}, "
+                f"sigma_min/sigma_max of J_p {mode.smallest_singular_value:.4g}"
+            )
+        return 0
+    result = solve(robot, args.angles, args.guess)
+    print(f"closed configuration (loop order, rad):\n  {_labelled(robot, result.q)}")
+    print(
+        f"closure error {result.error_norm:.2e} after {result.iterations} iterations; "
+        f"sigma_min/sigma_max of J_p {result.smallest_singular_value:.4g}"
+    )
+    return 0
+
+
+def _read_path(
+    robot: KnotManipulator, spec: str, rows: int, target: list[float] | None
+) -> np.ndarray:
+    if spec == "demo":
+        return demo_path(robot, rows)
+    if spec == "line":
+        if target is None:
+            raise InputError("--to", None, "the target active angles of the line path")
+        return line_path(robot, target, rows)
+    path = Path(spec)
+    if not path.is_file():
+        raise InputError("--path", spec, "'demo', 'line' or an existing CSV or JSON file")
+    text = path.read_text()
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+            rows_data = data["active_path"] if isinstance(data, dict) else data
+            return np.asarray(rows_data, dtype=float)
+        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+        if lines and not _is_number(lines[0].split(",")[0]):
+            lines = lines[1:]  # header
+        return np.array([[float(x) for x in ln.split(",")] for ln in lines])
+    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise InputError(
+            "--path", spec, f"rows of {len(robot.active_indices)} numbers ({exc})"
+        ) from None
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+class _ProgressBar:
+    """A one-line progress bar on stderr."""
+
+    def __init__(self, label: str, width: int = 40) -> None:
+        self.label, self.width, self.shown = label, width, -1
+
+    def __call__(self, done: int, total: int) -> None:
+        filled = self.width * done // max(total, 1)
+        if filled != self.shown or done == total:
+            self.shown = filled
+            bar = "#" * filled + "." * (self.width - filled)
+            end = "\n" if done == total else ""
+            print(f"\r{self.label} [{bar}] {done}/{total}", end=end, file=sys.stderr, flush=True)
+
+
+#: Paths at least this long get a progress bar (unless --no-progress).
+PROGRESS_ROWS = 500
+
+
+def cmd_track(args: argparse.Namespace) -> int:
+    """Track a path of active angles and write the configurations as CSV or JSON."""
+    robot = _robot_from_args(args)
+    path = _read_path(robot, args.path, args.rows, args.to)
+    progress = None if args.no_progress or len(path) < PROGRESS_ROWS else _ProgressBar("tracking")
+    try:
+        configurations = track(robot, path, progress=progress)
+        status = 0
+    except TrackingError as exc:
+        print(f"lkm track: {exc}", file=sys.stderr)
+        configurations, status = np.asarray(exc.configurations), 3
+    if args.format == "json":
+        text = (
+            json.dumps(
+                {
+                    "labels": list(robot.labels),
+                    "active": robot.active,
+                    "configurations": np.asarray(configurations).tolist(),
+                }
+            )
+            + "\n"
+        )
+    else:
+        out = io.StringIO()
+        out.write(",".join(robot.labels) + "\n")
+        for q in configurations:
+            out.write(",".join(repr(float(x)) for x in q) + "\n")
+        text = out.getvalue()
+    if args.output in (None, "-"):
+        sys.stdout.write(text)
+    else:
+        Path(args.output).write_text(text)
+        print(f"wrote {len(configurations)} configurations to {args.output}", file=sys.stderr)
+    return status
+
+
+def cmd_singular(args: argparse.Namespace) -> int:
+    """Print the singularity report at a configuration."""
+    robot = _robot_from_args(args)
+    report = robot.singularity(args.q)
+    with np.printoptions(precision=6, suppress=True, linewidth=160):
+        print(
+            f"active {report.active}; singular values normalised by the longest stick "
+            f"L = {report.length_scale:g}"
+        )
+        print(f"  J_p singular values:  {report.jp_singular_values}")
+        print(f"  loop singular values: {report.loop_singular_values}  (rank {report.loop_rank})")
+    print(
+        f"  det J_p = {report.jp_determinant:.6g} [length^3], condition {report.condition:.6g}"
+        + ("  -> SINGULAR" if report.jp_singular else "")
+    )
+    sets = admissible_active_sets(robot, args.q)
+    print(f"admissible active sets here: {len(sets)}, e.g. " + ", ".join(sets[:8]))
     return 0
 
 
@@ -172,6 +321,42 @@ def build_parser() -> argparse.ArgumentParser:
     urdf.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
     urdf.add_argument("-o", "--output", default=None, help="output file (default: stdout)")
     urdf.set_defaults(func=cmd_urdf)
+
+    solve_p = sub.add_parser("solve", help="close the loop for given active angles")
+    solve_p.add_argument("angles", type=float, nargs="+", help="active joint angles [rad]")
+    solve_p.add_argument(
+        "--guess",
+        type=float,
+        nargs="+",
+        default=None,
+        help="a full configuration (loop order) to start from",
+    )
+    solve_p.add_argument("--modes", action="store_true", help="search all assembly modes")
+    solve_p.add_argument("--starts", type=int, default=256, help="starts of the mode search")
+    _add_knot_options(solve_p)
+    solve_p.set_defaults(func=cmd_solve)
+
+    track_p = sub.add_parser("track", help="track a path of active angles")
+    track_p.add_argument(
+        "--path",
+        default="demo",
+        help="'demo' (a loop from home and back), 'line' (to --to), or a CSV/JSON "
+        "file of active-angle rows",
+    )
+    track_p.add_argument("--to", type=float, nargs="+", default=None, help="end of the line path")
+    track_p.add_argument("--rows", type=int, default=200, help="rows of a named path")
+    track_p.add_argument("--format", choices=("csv", "json"), default="csv")
+    track_p.add_argument("-o", "--output", default=None, help="output file (default stdout)")
+    track_p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_knot_options(track_p)
+    track_p.set_defaults(func=cmd_track)
+
+    singular = sub.add_parser("singular", help="singularity report of J_p and the loop Jacobian")
+    singular.add_argument(
+        "--q", type=float, nargs="+", default=None, help="a closed configuration (default home)"
+    )
+    _add_knot_options(singular)
+    singular.set_defaults(func=cmd_singular)
 
     info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
     _add_knot_options(info)

@@ -40,6 +40,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ClosureError, InputError, TrackingError
+from .manipulator import as_real_array
 from .velocity import SINGULAR_TOLERANCE, compute_loop_jacobian, normalise_lengths
 
 if TYPE_CHECKING:
@@ -154,7 +155,7 @@ class ClosureProblem:
         return werr, math.sqrt(err.dot(err)), math.sqrt(werr.dot(werr))
 
     def jacobian_here(self) -> NDArray[np.float64]:
-        """d e / d q (6 x nv, Pinocchio columns) after :meth:`evaluate`: Jlog6 J_c."""
+        """D e / d q (6 x nv, Pinocchio columns) after :meth:`evaluate`: Jlog6 J_c."""
         jc = self.cm.jacobian(self.model, self.data, self.cd)
         return np.asarray(pin.Jlog6(self.cd.c1Mc2.inverse()) @ jc)
 
@@ -168,8 +169,12 @@ class ClosureProblem:
         """
         return np.asarray(self.weights[:, None] * (self.cd.oMc1.toActionMatrix() @ jp))
 
-    def integrate(self, q_pin: NDArray[np.float64], d_passive: NDArray[np.float64],
-                  d_active: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    def integrate(
+        self,
+        q_pin: NDArray[np.float64],
+        d_passive: NDArray[np.float64],
+        d_active: NDArray[np.float64] | None = None,
+    ) -> NDArray[np.float64]:
         """q_pin moved by d_passive (and d_active) on those joints, exactly on the circle."""
         step = self.step
         step[self.passive_v] = d_passive
@@ -229,25 +234,28 @@ def _newton(
     model, cd, passive, passive_v = problem.model, problem.cd, problem.passive, problem.passive_v
     step_v = problem.step
     step_v[:] = 0.0
-    werr, raw, merit = problem.evaluate(q_pin) if evaluated is None else evaluated
+    _, raw, merit = problem.evaluate(q_pin) if evaluated is None else evaluated
     angles = angles.copy()
     iterations = 0
     while not _converged(raw, merit) and iterations < max_iterations:
         # Row weights do not change the Newton step, only the merit below.
-        jp = pin.Jlog6(cd.c1Mc2.inverse()) @ problem.cm.jacobian(model, problem.data, cd)[:, passive_v]
+        jp = (
+            pin.Jlog6(cd.c1Mc2.inverse())
+            @ problem.cm.jacobian(model, problem.data, cd)[:, passive_v]
+        )
         step = eigenpy.FullPivLU(jp).solve(-cd.constraint_position_error)
         alpha = 1.0
         while True:
             step_v[passive_v] = step if alpha == 1.0 else alpha * step
             trial = pin.integrate(model, q_pin, step_v)
-            trial_werr, trial_raw, trial_merit = problem.evaluate(trial)
+            _, trial_raw, trial_merit = problem.evaluate(trial)
             if trial_merit <= (1.0 - _ARMIJO * alpha) * merit:  # False for nan
                 break
             alpha *= 0.5
             if alpha < _MIN_STEP:
                 problem.evaluate(q_pin)
                 return _Newton(q_pin, angles, iterations, raw, merit)
-        q_pin, werr, raw, merit = trial, trial_werr, trial_raw, trial_merit
+        q_pin, raw, merit = trial, trial_raw, trial_merit
         angles[passive] += step_v[passive_v]
         iterations += 1
     return _Newton(q_pin, angles, iterations, raw, merit)
@@ -255,10 +263,7 @@ def _newton(
 
 def _check_active_angles(robot: KnotManipulator, active_angles: ArrayLike) -> NDArray[np.float64]:
     count = len(robot.active_indices)
-    try:
-        values = np.asarray(active_angles, dtype=float)
-    except (TypeError, ValueError):
-        values = np.full(0, np.nan)
+    values = as_real_array(active_angles)
     if values.shape != (count,) or not np.isfinite(values).all():
         raise InputError(
             "active_angles",
@@ -317,8 +322,8 @@ def compute_singularity(robot: KnotManipulator, q: ArrayLike | None = None) -> S
     J = compute_loop_jacobian(robot, q)
     scaled = normalise_lengths(J, robot.knot.scale)
     jp = J[:, robot.passive_columns]
-    jp_sigma = np.linalg.svd(scaled[:, robot.passive_columns], compute_uv=False)
-    loop_sigma = np.linalg.svd(scaled, compute_uv=False)
+    jp_sigma = np.asarray(np.linalg.svd(scaled[:, robot.passive_columns], compute_uv=False), float)
+    loop_sigma = np.asarray(np.linalg.svd(scaled, compute_uv=False), float)
     condition = math.inf if jp_sigma[-1] == 0.0 else float(jp_sigma[0] / jp_sigma[-1])
     return SingularityReport(
         active=robot.active,
@@ -405,8 +410,9 @@ class _Tracker:
     half the reference ratio or below the stopping threshold.
     """
 
-    def __init__(self, problem: ClosureProblem, q_pin: NDArray[np.float64],
-                 angles: NDArray[np.float64]) -> None:
+    def __init__(
+        self, problem: ClosureProblem, q_pin: NDArray[np.float64], angles: NDArray[np.float64]
+    ) -> None:
         self.problem = problem
         self.q_pin, self.angles = q_pin, angles
         problem.evaluate(q_pin)
@@ -436,8 +442,9 @@ class _Tracker:
         start = self.angles[self.problem.active]
         done, piece = 0.0, 1.0
         while True:
-            outcome = self._step(target if done + piece >= 1.0 else
-                                 start + (done + piece) * (target - start))
+            outcome = self._step(
+                target if done + piece >= 1.0 else start + (done + piece) * (target - start)
+            )
             if not outcome:
                 done += piece
                 if done >= 1.0:
@@ -543,7 +550,11 @@ def track(
     tracker = _Tracker(problem, q_pin, q0.copy())
     if tracker.sigma < TRACK_SINGULAR_TOLERANCE:
         raise TrackingError(
-            "J_p is (nearly) singular at q_start", 0, tracker.sigma, np.empty((0, robot.n)), q0.copy()
+            "J_p is (nearly) singular at q_start",
+            0,
+            tracker.sigma,
+            np.empty((0, robot.n)),
+            q0.copy(),
         )
     out = np.empty((len(path), robot.n))
     out[0] = q0
@@ -561,10 +572,7 @@ def track(
 
 def _check_path(robot: KnotManipulator, active_path: ArrayLike) -> NDArray[np.float64]:
     count = len(robot.active_indices)
-    try:
-        path = np.asarray(active_path, dtype=float)
-    except (TypeError, ValueError):
-        path = np.full((0, 0), np.nan)
+    path = as_real_array(active_path)
     if path.ndim != 2 or path.shape[1] != count or len(path) < 1 or not np.isfinite(path).all():
         raise InputError(
             "active_path",
@@ -572,3 +580,34 @@ def _check_path(robot: KnotManipulator, active_path: ArrayLike) -> NDArray[np.fl
             f"a (T, {count}) array of finite active angles ({robot.active}) [rad], T >= 1",
         )
     return path
+
+
+#: Amplitudes [rad] of the demonstration loop, per active joint in ascending order.
+DEMO_AMPLITUDES = (0.15, -0.075, 0.12, 0.045, -0.15, 0.09)
+
+
+def demo_path(robot: KnotManipulator, rows: int = 200) -> NDArray[np.float64]:
+    """A closed loop of active motion from home and back: a(s) = A sin(2 pi s), s in [0, 1].
+
+    For six active joints A is :data:`DEMO_AMPLITUDES`; otherwise its pattern is
+    repeated. On the paper's trefoil the whole loop is tracked without meeting
+    a singularity (tested).
+    """
+    if rows < 2:
+        raise InputError("rows", rows, "at least 2 path rows")
+    count = len(robot.active_indices)
+    amplitudes = np.resize(np.array(DEMO_AMPLITUDES), count)
+    s = np.linspace(0.0, 1.0, rows)
+    return np.asarray(np.sin(2.0 * np.pi * s)[:, None] * amplitudes[None, :])
+
+
+def line_path(
+    robot: KnotManipulator, target: ArrayLike, rows: int = 200, start: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Active angles on the straight line from start (default home) to target, rows rows."""
+    if rows < 2:
+        raise InputError("rows", rows, "at least 2 path rows")
+    goal = _check_active_angles(robot, target)
+    origin = np.zeros_like(goal) if start is None else _check_active_angles(robot, start)
+    s = np.linspace(0.0, 1.0, rows)[:, None]
+    return np.asarray(origin + s * (goal - origin))

@@ -39,6 +39,11 @@ GEOMETRY_TOLERANCE = 1e-9
 #: Fewest sticks of a lattice polygon with a joint axis at every vertex.
 MIN_STICKS = 4
 
+#: Range of coordinate magnitudes accepted: far enough from under- and overflow
+#: that products of lengths (inertias, moments) stay finite and exact enough.
+MIN_SIZE = 1e-6
+MAX_SIZE = 1e9
+
 _AXIS_NAMES = ("x", "y", "z")
 
 
@@ -74,7 +79,13 @@ class LatticeKnot:
     name: str = ""
 
     def __post_init__(self) -> None:
-        vertices = np.array(self.vertices, dtype=float)
+        try:
+            vertices = np.array(self.vertices, dtype=float)
+        except (TypeError, ValueError):
+            raise KnotGeometryError(
+                f"vertices must be an (n, 3) array of numbers, got {self.vertices!r}",
+                values=self.vertices,
+            ) from None
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise KnotGeometryError(
                 f"vertices must be an (n, 3) array of points, got shape {vertices.shape}",
@@ -92,10 +103,19 @@ class LatticeKnot:
                 where=f"vertex {bad}",
                 values=vertices[bad].tolist(),
             )
-        labels = tuple(self.labels) if self.labels else default_labels(n)
-        if len(labels) != n or len(set(labels)) != n or not all(labels):
+        labels = tuple(self.labels) if len(self.labels) else default_labels(n)
+        if (
+            len(labels) != n
+            or len(set(labels)) != n
+            or not all(
+                isinstance(x, str) and x and not any(c.isspace() or c == "," for c in x)
+                for x in labels
+            )
+        ):
             raise KnotGeometryError(
-                f"labels must be {n} distinct non-empty strings, got {labels!r}", values=labels
+                f"labels must be {n} distinct non-empty strings without spaces or commas, "
+                f"got {labels!r}",
+                values=labels,
             )
         if np.any(vertices[0] != 0.0):
             raise KnotGeometryError(
@@ -128,11 +148,16 @@ class LatticeKnot:
             labels: Joint labels (default A, B, C, ...).
             name: Free-form name.
         """
-        if not (math.isfinite(scale) and scale > 0):
+        if not (_is_real(scale) and math.isfinite(scale) and scale > 0):
             raise KnotGeometryError(
                 f"scale must be a positive finite length, got {scale!r}", values=scale
             )
-        pts = np.array(points, dtype=float)
+        try:
+            pts = np.array(points, dtype=float)
+        except (TypeError, ValueError):
+            raise KnotGeometryError(
+                f"points must be an (n, 3) array of numbers, got {points!r}", values=points
+            ) from None
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise KnotGeometryError(
                 f"points must be an (n, 3) array, got shape {pts.shape}", values=pts.shape
@@ -154,7 +179,8 @@ class LatticeKnot:
     @cached_property
     def lengths(self) -> NDArray[np.float64]:
         """(n,) stick lengths; lengths[i] is the length of link i + 1 [length]."""
-        return _read_only(np.linalg.norm(self.sticks, axis=1))
+        # A stick runs along one axis: its length is its largest |component|.
+        return _read_only(np.abs(self.sticks).max(axis=1))
 
     @property
     def link_lengths(self) -> NDArray[np.float64]:
@@ -168,20 +194,23 @@ class LatticeKnot:
 
     @cached_property
     def home_axes(self) -> NDArray[np.float64]:
-        """(n, 3) unit joint axes at home, each along the positive lattice direction."""
-        incoming = np.roll(self.sticks, 1, axis=0)
-        normals = np.cross(incoming, self.sticks)
-        axes = np.abs(normals) / np.linalg.norm(normals, axis=1, keepdims=True)
-        return _read_only(np.asarray(np.round(axes), dtype=float))
+        """(n, 3) unit joint axes at home, each along the positive lattice direction.
+
+        The normal of two perpendicular lattice sticks is the third lattice
+        axis, the one neither stick runs along.
+        """
+        along = np.abs(self.sticks).argmax(axis=1)
+        third = 3 - along - np.roll(along, 1)
+        return _read_only(np.eye(3)[third])
 
     @property
     def turning_angles(self) -> NDArray[np.float64]:
-        """(n,) exterior angle at each vertex [rad]; pi/2 everywhere on the lattice."""
-        incoming = np.roll(self.sticks, 1, axis=0)
-        cosines = np.einsum("ij,ij->i", incoming, self.sticks) / (
-            np.linalg.norm(incoming, axis=1) * self.lengths
-        )
-        return np.asarray(np.arccos(np.clip(cosines, -1.0, 1.0)), dtype=float)
+        """(n,) exterior angle at each vertex [rad]; pi/2 everywhere on the lattice.
+
+        Consecutive sticks of a valid lattice knot are perpendicular (collinear
+        ones are rejected), so every exterior angle is exactly pi / 2.
+        """
+        return np.full(self.n, math.pi / 2.0)
 
     @property
     def total_turning_angle(self) -> float:
@@ -208,6 +237,13 @@ class LatticeKnot:
         return f"LatticeKnot(name={self.name!r}, n={self.n}, labels={''.join(self.labels)!r})"
 
 
+def _is_real(value: object) -> bool:
+    """A real number that is not a bool."""
+    return isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+
+
 def _read_only(array: NDArray[np.float64]) -> NDArray[np.float64]:
     array.setflags(write=False)
     return array
@@ -222,8 +258,16 @@ def _axis_of(vector: NDArray[np.float64], tol: float) -> int | None:
 def _validate_polygon(vertices: NDArray[np.float64], labels: tuple[str, ...]) -> None:
     n = len(vertices)
     sticks = np.roll(vertices, -1, axis=0) - vertices
-    lengths = np.linalg.norm(sticks, axis=1)
-    tol = GEOMETRY_TOLERANCE * max(float(lengths.max()), 1e-300)
+    lengths = np.abs(sticks).max(axis=1)
+    size = float(np.abs(vertices).max())
+    if not (MIN_SIZE <= size <= MAX_SIZE) or not np.isfinite(sticks).all():
+        raise KnotGeometryError(
+            f"the polygon's coordinates reach {size:.3g}; lkm-pin works with knots whose "
+            f"coordinates are between {MIN_SIZE:g} and {MAX_SIZE:g} in magnitude (choose "
+            "another unit of length)",
+            values=size,
+        )
+    tol = GEOMETRY_TOLERANCE * float(lengths.max())
 
     def stick(i: int) -> str:
         return f"stick {i} ({labels[i]}->{labels[(i + 1) % n]})"
@@ -304,29 +348,27 @@ def trefoil(a: float = 150.0, b: float = 100.0, c: float = 50.0) -> LatticeKnot:
     [50.0, -50.0, -50.0]
     """
     values = {"a": a, "b": b, "c": c}
+    given = f"a={a!r}, b={b!r}, c={c!r}"
     for key, value in values.items():
-        if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value)):
+        if not (_is_real(value) and math.isfinite(value) and value > 0):
             raise ClosureConditionError(
-                f"trefoil length {key} must be a finite number, got {value!r}",
+                f"trefoil length {key} must be a positive finite number, got {value!r} "
+                f"(given {given}; valid: a, b, c > 0 with {TREFOIL_CONDITION}, c != b)",
                 TREFOIL_CONDITION,
                 values,
-            )
-        if value <= 0:
-            raise ClosureConditionError(
-                f"trefoil length {key} must be positive, got {value!r}", TREFOIL_CONDITION, values
             )
     a, b, c = float(a), float(b), float(c)
     if not math.isclose(a + c, 2.0 * b, rel_tol=GEOMETRY_TOLERANCE, abs_tol=0.0):
         raise ClosureConditionError(
-            f"the trefoil closes on the lattice only if {TREFOIL_CONDITION}; got a={a:g}, "
-            f"b={b:g}, c={c:g} (a + c = {a + c:g}, 2 b = {2 * b:g}); for these b and c "
-            f"use a = {2 * b - c:g}",
+            f"the trefoil closes on the lattice only if {TREFOIL_CONDITION}; got a={a!r}, "
+            f"b={b!r}, c={c!r} (a + c = {a + c!r}, 2 b = {2 * b!r}); for these b and c "
+            f"use a = {2 * b - c!r}",
             TREFOIL_CONDITION,
             values,
         )
     if math.isclose(b, c, rel_tol=GEOMETRY_TOLERANCE):
         raise ClosureConditionError(
-            f"with a = b = c = {b:g} joint G falls on joint A and the polygon is not "
+            f"with a = b = c = {b!r} joint G falls on joint A and the polygon is not "
             f"embedded; {TREFOIL_CONDITION} also needs c != b (0 < c < 2 b)",
             TREFOIL_CONDITION,
             values,

@@ -24,12 +24,13 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ActiveSetError, InputError, KnotGeometryError, LKMError, URDFError
-from .lattice import LatticeKnot
+from .lattice import GEOMETRY_TOLERANCE, LatticeKnot
 from .screws import swap_halves
 from .urdf import (
     TreeLayout,
     build_urdf,
     default_cut,
+    ghost_name,
     link_name,
     read_loop,
 )
@@ -137,6 +138,16 @@ class KnotManipulator:
         _check_positive("joint_radius", sphere)
         _check_positive("density", density)
         limits = parse_limits(knot, joint_limits)
+        with np.errstate(over="ignore", under="ignore"):
+            r, length = np.float64(radius), np.float64(knot.scale)
+            mass = np.float64(density) * np.pi * r * r * length
+            inertia = mass * (3.0 * r * r + length * length)
+        if not (np.isfinite(inertia) and mass > 0.0 and inertia > 0.0):
+            raise InputError(
+                "density, link_radius",
+                (density, radius),
+                "values for which stick masses and inertias are finite and non-zero",
+            )
         if active is None:
             active_indices: tuple[int, ...] = ()
         else:
@@ -175,6 +186,10 @@ class KnotManipulator:
         Raises:
             URDFError: If the text is not such a URDF.
         """
+        if isinstance(urdf_text, bytes):
+            urdf_text = urdf_text.decode()
+        if not isinstance(urdf_text, str):
+            raise URDFError(f"expected URDF text (str or bytes), got {type(urdf_text).__name__}")
         robot = cls.__new__(cls)
         robot._load(urdf_text)
         return robot
@@ -196,7 +211,12 @@ class KnotManipulator:
         data = model.createData()
         q0 = pin.neutral(model)
         pin.forwardKinematics(model, data, q0)
-        vertices = np.array([data.oMi[j].translation for j in joint_ids]) + 0.0
+        vertices = np.array([data.oMi[j].translation for j in joint_ids])
+        # Forward kinematics adds rounding of order 1e-16 L; lattice coordinates
+        # are relative to joint A, and a coordinate that small is zero.
+        vertices = vertices - vertices[0]
+        size = float(np.abs(vertices).max()) if np.isfinite(vertices).all() else math.inf
+        vertices[np.abs(vertices) <= GEOMETRY_TOLERANCE * size] = 0.0
         urdf_axes = []
         for i, j in enumerate(joint_ids):
             subspace = np.asarray(data.joints[j].S).reshape(6, -1)[3:6, 0]
@@ -213,8 +233,33 @@ class KnotManipulator:
                 f"the home axis {knot.home_axes[bad].tolist()} of its two sticks"
                 + (" (reversed joints carry minus the home axis)" if spec.reversed[bad] else "")
             )
+        if spec.cut not in knot.labels:
+            raise URDFError(f"the <lkm:loop> cut joint {spec.cut!r} is not one of {knot.labels}")
         cut = knot.index(spec.cut)
-        layout = TreeLayout(n, spec.fixed_link, cut)
+        try:
+            fixed = _link_index(spec.fixed_link, n, "fixed_link")
+            ee = _link_index(spec.end_effector_link, n, "end_effector_link")
+            for name, value in (
+                ("link_radius", spec.link_radius),
+                ("joint_radius", spec.joint_radius),
+                ("density", spec.density),
+            ):
+                _check_positive(name, value)
+        except InputError as exc:
+            raise URDFError(f"the <lkm:loop> element is invalid: {exc}") from None
+        if ee == fixed:
+            raise URDFError(f"the <lkm:loop> end-effector link {ee} is the fixed link")
+        layout = TreeLayout(n, fixed, cut)
+        closed = layout.closed_link
+        if spec.weld_type != "6D" or (spec.frame1.link, spec.frame2.link) != (
+            ghost_name(closed),
+            link_name(closed),
+        ):
+            raise URDFError(
+                f"the closure weld must be type 6D between {ghost_name(closed)!r} and "
+                f"{link_name(closed)!r} (cut at {spec.cut}); got type {spec.weld_type!r} between "
+                f"{spec.frame1.link!r} and {spec.frame2.link!r}"
+            )
         if tuple(layout.is_reversed(i) for i in range(n)) != spec.reversed:
             raise URDFError("the <lkm:loop> element's reversed flags do not match its cut")
 
@@ -259,7 +304,19 @@ class KnotManipulator:
         lower[self._revolute] = model.lowerPositionLimit[self._idx_q_revolute]
         upper[self._revolute] = model.upperPositionLimit[self._idx_q_revolute]
         self._limits = np.column_stack((lower, upper))
-        self._set_active(parse_active(knot, spec.active))
+        try:
+            for i in range(n):
+                _bounds(self._limits[i], f"joint {knot.labels[i]}'s limits")
+            active = parse_active(knot, spec.active)
+        except InputError as exc:
+            raise URDFError(f"the URDF is not a valid manipulator: {exc}") from None
+        self._set_active(active)
+        home_error = self.closure_error_norm()
+        if not home_error <= CLOSURE_TOLERANCE:
+            raise URDFError(
+                f"the closure weld does not close at home (normalised error {home_error:.3g} > "
+                f"{CLOSURE_TOLERANCE:g}): its two frames are not the same placement"
+            )
 
     # ------------------------------------------------------------------ properties
 
@@ -361,10 +418,7 @@ class KnotManipulator:
         """Validate a loop-order configuration (None means home) and return it as an array."""
         if q is None:
             return np.zeros(self.n)
-        try:
-            arr = np.asarray(q, dtype=float)
-        except (TypeError, ValueError):
-            arr = np.full(0, np.nan)
+        arr = as_real_array(q)
         if arr.shape != (self.n,) or not np.isfinite(arr).all():
             raise InputError(
                 "q", q, f"{self.n} finite joint angles in loop order {''.join(self.labels)} [rad]"
@@ -437,14 +491,16 @@ class KnotManipulator:
 
     # ------------------------------------------------------------------ analyses
 
-    def loop_jacobian(self, q: ArrayLike | None = None) -> NDArray[np.float64]:
+    def loop_jacobian(
+        self, q: ArrayLike | None = None, check_closed: bool = True
+    ) -> NDArray[np.float64]:
         """6 x n loop Jacobian in the paper's convention (Eq. 7).
 
         See :func:`lkm_pin.velocity.compute_loop_jacobian`.
         """
         from .velocity import compute_loop_jacobian
 
-        return compute_loop_jacobian(self, q)
+        return compute_loop_jacobian(self, q, check_closed)
 
     def passive_rates(
         self, active_rates: ArrayLike, q: ArrayLike | None = None
@@ -479,7 +535,10 @@ class KnotManipulator:
     def solve_closure(
         self, active_angles: ArrayLike, q_guess: ArrayLike | None = None
     ) -> NDArray[np.float64]:
-        """All joint angles closing the loop for these active angles; see :func:`lkm_pin.closure.solve`."""
+        """All joint angles closing the loop for these active angles.
+
+        See :func:`lkm_pin.closure.solve`.
+        """
         from .closure import solve
 
         return solve(self, active_angles, q_guess).q
@@ -487,7 +546,10 @@ class KnotManipulator:
     def assembly_modes(
         self, active_angles: ArrayLike, starts: int = 256, seed: int = 0
     ) -> list[NDArray[np.float64]]:
-        """Distinct closed configurations for these active angles; see :func:`lkm_pin.closure.assembly_modes`."""
+        """Distinct closed configurations for these active angles.
+
+        See :func:`lkm_pin.closure.assembly_modes`.
+        """
         from .closure import assembly_modes
 
         return [mode.q for mode in assembly_modes(self, active_angles, starts, seed)]
@@ -495,13 +557,19 @@ class KnotManipulator:
     def track(
         self, active_path: ArrayLike, q_start: ArrayLike | None = None
     ) -> NDArray[np.float64]:
-        """(T, n) configurations along a path of active angles; see :func:`lkm_pin.closure.track`."""
+        """(T, n) configurations along a path of active angles.
+
+        See :func:`lkm_pin.closure.track`.
+        """
         from .closure import track
 
         return track(self, active_path, q_start)
 
     def singularity(self, q: ArrayLike | None = None) -> SingularityReport:
-        """Singular values of J_p and of the loop Jacobian at q; see :func:`lkm_pin.closure.compute_singularity`."""
+        """Singular values of J_p and of the loop Jacobian at q.
+
+        See :func:`lkm_pin.closure.compute_singularity`.
+        """
         from .closure import compute_singularity
 
         return compute_singularity(self, q)
@@ -530,7 +598,10 @@ class KnotManipulator:
     def save_urdf(self, path: str | Path, cut: JointSpec | None = None) -> Path:
         """Write :meth:`to_urdf` to a file and return its path."""
         target = Path(path)
-        target.write_text(self.to_urdf(cut))
+        try:
+            target.write_text(self.to_urdf(cut))
+        except OSError as exc:
+            raise InputError("path", str(path), f"a writable file path ({exc.strerror})") from None
         return target
 
     def __repr__(self) -> str:
@@ -547,6 +618,8 @@ def load_urdf(path: str | Path) -> KnotManipulator:
     Raises:
         URDFError: If the file cannot be read or has no lkm closure element.
     """
+    if not isinstance(path, (str, Path)):
+        raise URDFError(f"expected a file path, got {path!r}")
     try:
         text = Path(path).read_text()
     except OSError as exc:
@@ -555,6 +628,21 @@ def load_urdf(path: str | Path) -> KnotManipulator:
 
 
 # ---------------------------------------------------------------------- parsing helpers
+
+
+def as_real_array(value: object) -> NDArray[np.float64]:
+    """Value as a float array, or an empty array if it is not an array of real numbers.
+
+    Strings, booleans, complex numbers and ragged sequences come back empty,
+    so that the caller's shape check rejects them with its own message.
+    """
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError):
+        return np.full(0, np.nan)
+    if raw.dtype.kind not in "iuf":
+        return np.full(0, np.nan)
+    return np.asarray(raw, dtype=float)
 
 
 def format_joint_set(knot: LatticeKnot, indices: Iterable[int]) -> str:
@@ -616,7 +704,7 @@ def parse_limits(knot: LatticeKnot, limits: LimitSpec) -> NDArray[np.float64]:
                 bounds, f"joint_limits[{label!r}]"
             )
         return table
-    arr = np.asarray(limits, dtype=float)
+    arr = as_real_array(limits)
     if arr.shape == (2,):
         table[:] = _bounds(arr, "joint_limits")
         return table
@@ -633,7 +721,7 @@ def parse_limits(knot: LatticeKnot, limits: LimitSpec) -> NDArray[np.float64]:
 
 
 def _bounds(bounds: ArrayLike, name: str) -> NDArray[np.float64]:
-    arr = np.asarray(bounds, dtype=float)
+    arr = as_real_array(bounds)
     unlimited = arr.shape == (2,) and arr[0] == -math.inf and arr[1] == math.inf
     if arr.shape != (2,) or not (
         unlimited or (np.all(np.isfinite(arr)) and arr[0] <= 0.0 <= arr[1] and arr[0] < arr[1])
@@ -654,7 +742,7 @@ def _link_index(link: int, n: int, name: str) -> int:
 
 
 def _check_positive(name: str, value: float) -> None:
-    if not (
+    if isinstance(value, bool) or not (
         isinstance(value, (int, float, np.floating, np.integer))
         and math.isfinite(value)
         and value > 0

@@ -215,13 +215,14 @@ def build_urdf(
         for joint in (sphere_owner.get(k), sphere_extra.get(k)):
             if joint is None:
                 continue
-            visual = ET.SubElement(link, "visual", name=f"joint_{knot.labels[joint]}")
-            _origin(visual, vertices[joint] - origins[k])
-            geometry = ET.SubElement(visual, "geometry")
-            ET.SubElement(geometry, "sphere", radius=_fmt(joint_radius))
-            ET.SubElement(
-                visual, "material", name="active_joint" if joint in active_set else "passive_joint"
-            )
+            for tag in ("visual", "collision"):
+                element = ET.SubElement(link, tag, name=f"joint_{knot.labels[joint]}")
+                _origin(element, vertices[joint] - origins[k])
+                geometry = ET.SubElement(element, "geometry")
+                ET.SubElement(geometry, "sphere", radius=_fmt(joint_radius))
+                if tag == "visual":
+                    material = "active_joint" if joint in active_set else "passive_joint"
+                    ET.SubElement(element, "material", name=material)
 
     def add_joint(j: int, parent: str, child: str, parent_origin: NDArray[np.float64]) -> None:
         lower, upper = (float(x) for x in joint_limits[j])
@@ -319,6 +320,7 @@ class LoopSpec:
         cut: Label of the cut joint.
         frame1: The ghost side of the weld.
         frame2: The real side of the weld.
+        weld_type: The weld's type attribute ("6D").
         link_radius: Stick radius [length].
         joint_radius: Joint sphere radius [length].
         density: Stick density [mass/length^3].
@@ -334,6 +336,7 @@ class LoopSpec:
     cut: str
     frame1: WeldFrame
     frame2: WeldFrame
+    weld_type: str
     link_radius: float
     joint_radius: float
     density: float
@@ -356,12 +359,13 @@ def read_loop(urdf_text: str) -> LoopSpec:
         URDFError: If the text is not XML or has no well-formed ``<lkm:loop>``.
     """
     try:
-        root = ET.fromstring(
-            urdf_text.encode() if urdf_text.lstrip().startswith("<?xml") else urdf_text
-        )
+        root = ET.fromstring(urdf_text.encode())
     except ET.ParseError as exc:
         raise URDFError(f"not a valid XML document: {exc}") from None
-    loop = root.find(f"{{{NAMESPACE}}}loop")
+    loops = root.findall(f"{{{NAMESPACE}}}loop")
+    if len(loops) > 1:
+        raise URDFError(f"the URDF has {len(loops)} <lkm:loop> elements; one is expected")
+    loop = loops[0] if loops else None
     if loop is None:
         raise URDFError(
             f'the URDF has no <lkm:loop xmlns:lkm="{NAMESPACE}"> element: it describes an '
@@ -395,6 +399,7 @@ def read_loop(urdf_text: str) -> LoopSpec:
             cut=loop.attrib["cut"],
             frame1=frames[0],
             frame2=frames[1],
+            weld_type=weld.get("type", ""),
             link_radius=float(loop.attrib["link_radius"]),
             joint_radius=float(loop.attrib["joint_radius"]),
             density=float(loop.attrib["density"]),

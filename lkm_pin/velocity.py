@@ -35,7 +35,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, NotClosedError, SingularActiveSetError
-from .manipulator import CLOSURE_TOLERANCE, LOOP_CONSTRAINTS, format_joint_set
+from .manipulator import CLOSURE_TOLERANCE, LOOP_CONSTRAINTS, as_real_array, format_joint_set
 from .screws import Twist, swap_halves
 
 if TYPE_CHECKING:
@@ -72,7 +72,7 @@ class Mobility(NamedTuple):
 
 
 def compute_loop_jacobian(
-    robot: KnotManipulator, q: ArrayLike | None = None
+    robot: KnotManipulator, q: ArrayLike | None = None, check_closed: bool = True
 ) -> NDArray[np.float64]:
     """The 6 x n loop Jacobian J of Eq. 7 at q (loop order; default home).
 
@@ -85,9 +85,21 @@ def compute_loop_jacobian(
 
     with :math:`{}^oX_{c_1}` the action matrix of the weld frame's placement,
     P the swap (v; w) -> (w; v) and :math:`\\Pi` the map from Pinocchio's
-    velocity order to loop order. At a closed q, column i is (s_i; r_i x s_i).
+    velocity order to loop order. At a closed q, column i is (s_i; r_i x s_i)
+    and the result does not depend on the cut.
+
+    Args:
+        robot: The manipulator.
+        q: Configuration in loop order (default home) [rad].
+        check_closed: Raise :class:`NotClosedError` if q does not close the
+            loop. With False, an open q gives the Jacobian of the cut tree's
+            ghost-minus-real twist, which depends on the cut (useful inside
+            solvers; the closure error's exact derivative is
+            :func:`compute_closure_error_jacobian`).
     """
     robot.update_kinematics(q)
+    if check_closed:
+        _raise_if_open(robot)
     jacobian = pin.getConstraintJacobian(
         robot.model, robot.data, robot.constraint_model, robot.constraint_data
     )
@@ -127,21 +139,21 @@ def normalise_lengths(jacobian: NDArray[np.float64], length: float) -> NDArray[n
     return scaled
 
 
-def _closed_jacobian(robot: KnotManipulator, q: ArrayLike | None) -> NDArray[np.float64]:
-    jacobian = compute_loop_jacobian(robot, q)
-    err = swap_halves(np.array(robot.constraint_data.constraint_position_error))
-    norm = float(np.linalg.norm(err[:3]) + np.linalg.norm(err[3:]) / robot.knot.scale)
-    if norm > CLOSURE_TOLERANCE:
+def _raise_if_open(robot: KnotManipulator) -> None:
+    """NotClosedError unless the kinematics last computed close the loop."""
+    err = robot.constraint_data.constraint_position_error
+    norm = float(np.linalg.norm(err[:3]) / robot.knot.scale + np.linalg.norm(err[3:]))
+    if not norm <= CLOSURE_TOLERANCE:
         raise NotClosedError(norm, CLOSURE_TOLERANCE)
-    return jacobian
+
+
+def _closed_jacobian(robot: KnotManipulator, q: ArrayLike | None) -> NDArray[np.float64]:
+    return compute_loop_jacobian(robot, q, check_closed=True)
 
 
 def _check_active_rates(robot: KnotManipulator, active_rates: ArrayLike) -> NDArray[np.float64]:
     count = len(robot.active_indices)
-    try:
-        rates = np.asarray(active_rates, dtype=float)
-    except (TypeError, ValueError):
-        rates = np.full(0, np.nan)
+    rates = as_real_array(active_rates)
     if rates.shape != (count,) or not np.all(np.isfinite(rates)):
         raise InputError(
             "active_rates",
@@ -163,7 +175,13 @@ def _solve_passive(
             robot, jacobian, limit=ADMISSIBLE_HINT_COUNT
         )
         raise SingularActiveSetError(robot.active, float(sigma[-1] / sigma[0]), admissible)
-    return np.asarray(svd.solve(-(scaled[:, robot.active_columns] @ rates)), dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        passive = np.asarray(svd.solve(-(scaled[:, robot.active_columns] @ rates)), dtype=float)
+    if not np.isfinite(passive).all():
+        raise InputError(
+            "active_rates", rates.tolist(), "rates small enough that the passive rates stay finite"
+        )
+    return passive
 
 
 def compute_passive_rates(
@@ -234,6 +252,8 @@ def admissible_active_sets_from_jacobian(
 ) -> list[str]:
     """Active sets (n - 6 joints) whose 6 x 6 J_p is invertible for this loop Jacobian."""
     n = robot.n
+    if limit is not None and (isinstance(limit, bool) or not isinstance(limit, int) or limit < 1):
+        raise InputError("limit", limit, "None or a positive integer")
     count = math.comb(n, LOOP_CONSTRAINTS)
     if count > MAX_ACTIVE_SET_CANDIDATES and limit is None:
         raise InputError(

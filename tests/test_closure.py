@@ -80,7 +80,7 @@ def test_unreachable_input_raises_closure_error(paper_robot):
 
 def test_iteration_budget_is_reported(paper_robot):
     """Running out of iterations is a ClosureError that says so."""
-    with pytest.raises(ClosureError, match="budget ran out .*after 1 iterations"):
+    with pytest.raises(ClosureError, match=r"budget ran out .*after 1 iterations"):
         closure.solve(paper_robot, [0.2, 0.1, -0.1, 0.1, 0.1, 0.1], max_iterations=1)
 
 
@@ -185,10 +185,12 @@ def test_singularity_report_at_home(paper_robot):
     report = paper_robot.singularity()
     J = paper_jacobian(150, 100, 50)
     J[3:] /= 150.0
-    np.testing.assert_allclose(report.jp_singular_values,
-                               np.linalg.svd(J[:, PASSIVE], compute_uv=False), rtol=1e-12)
-    np.testing.assert_allclose(report.loop_singular_values,
-                               np.linalg.svd(J, compute_uv=False), rtol=1e-12)
+    np.testing.assert_allclose(
+        report.jp_singular_values, np.linalg.svd(J[:, PASSIVE], compute_uv=False), rtol=1e-12
+    )
+    np.testing.assert_allclose(
+        report.loop_singular_values, np.linalg.svd(J, compute_uv=False), rtol=1e-12
+    )
     assert report.jp_determinant == pytest.approx(-2 * 100**2 * (100 - 50), rel=1e-12)
     s = report.jp_singular_values
     assert np.all(np.diff(s) <= 0)

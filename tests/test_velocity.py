@@ -16,7 +16,7 @@ from reference import CLOSING_DIMENSIONS, EXACT, paper_jacobian, poe_reference
 
 #: Central-difference step [rad] and the agreement expected of it (O(h^2) truncation).
 FD_STEP = 1e-6
-FD_TOLERANCE = 1e-6
+FD_TOLERANCE = 1e-8
 
 PAPER_ACTIVE = [0, 1, 2, 9, 10, 11]
 PAPER_PASSIVE = [3, 4, 5, 6, 7, 8]
@@ -38,7 +38,9 @@ def test_loop_jacobian_matches_moved_screws_at_random_q(paper_knot, rng, cut):
     for _ in range(3):
         q = rng.uniform(-np.pi, np.pi, 12)
         _, columns = poe_reference(paper_knot, q, cut)
-        np.testing.assert_allclose(robot.loop_jacobian(q), columns, rtol=0, atol=EXACT * 150)
+        np.testing.assert_allclose(
+            robot.loop_jacobian(q, check_closed=False), columns, rtol=0, atol=EXACT * 150
+        )
 
 
 @pytest.mark.parametrize("cut", range(12))

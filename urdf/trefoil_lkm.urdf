@@ -55,6 +55,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_A">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_A" type="continuous">
     <parent link="link_0" />
@@ -88,6 +94,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_B">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_B" type="continuous">
     <parent link="link_1" />
@@ -121,6 +133,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_C">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_C" type="continuous">
     <parent link="link_2" />
@@ -154,6 +172,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_D">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_D" type="continuous">
     <parent link="link_3" />
@@ -187,6 +211,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_E">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_E" type="continuous">
     <parent link="link_4" />
@@ -227,6 +257,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_L">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_L" type="continuous">
     <parent link="link_0" />
@@ -260,6 +296,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_K">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_K" type="continuous">
     <parent link="link_11" />
@@ -293,6 +335,12 @@
       </geometry>
       <material name="active_joint" />
     </visual>
+    <collision name="joint_J">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_J" type="continuous">
     <parent link="link_10" />
@@ -326,6 +374,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_I">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_I" type="continuous">
     <parent link="link_9" />
@@ -359,6 +413,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_H">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_H" type="continuous">
     <parent link="link_8" />
@@ -392,6 +452,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_G">
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
     <visual name="joint_F">
       <origin xyz="100.0 0.0 0.0" rpy="0.0 0.0 0.0" />
       <geometry>
@@ -399,6 +465,12 @@
       </geometry>
       <material name="passive_joint" />
     </visual>
+    <collision name="joint_F">
+      <origin xyz="100.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <geometry>
+        <sphere radius="5.0" />
+      </geometry>
+    </collision>
   </link>
   <joint name="joint_G" type="continuous">
     <parent link="link_7" />
