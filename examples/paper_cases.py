@@ -30,7 +30,8 @@ def main() -> None:
         print("  passive DEFGHI:", np.round(robot.passive_rates(case.active_rates), 9) + 0.0)
         print("  twist (w; v_O):", np.round(twist.vector, 9) + 0.0)
         print(
-            f"  amplitude {twist.amplitude:.6g} rad/s, pitch {twist.pitch:.6g}, kind {twist.kind}"
+            f"  amplitude {twist.amplitude:.6g} rad/s, pitch {round(twist.pitch, 9) + 0.0:.6g}, "
+            f"kind {twist.kind}"
         )
 
     # 4. Side by side with the printed figures.

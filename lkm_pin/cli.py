@@ -33,8 +33,13 @@ from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_mani
 from .velocity import admissible_active_sets
 
 
+#: Printed as 0: values below this (relative to the largest printed with them).
+PRINT_ZERO = 1e-9
+
+
 def _fmt(values: np.ndarray, digits: int = 6) -> str:
-    cleaned = np.where(np.abs(values) < 1e-9 * max(1.0, float(np.abs(values).max())), 0.0, values)
+    size = max(1.0, float(np.abs(values).max()))
+    cleaned = np.where(np.abs(values) < PRINT_ZERO * size, 0.0, values)
     return "[" + ", ".join(f"{x:.{digits}g}" for x in cleaned) + "]"
 
 
@@ -94,7 +99,8 @@ def cmd_report(args: argparse.Namespace) -> int:
             if row.quantity == "twist":
                 computed = _twist_text(row.computed)
             elif row.computed.size == 1:
-                computed = f"{float(row.computed[0]):.6g}" if abs(row.computed[0]) > 1e-9 else "0"
+                value = float(row.computed[0])
+                computed = f"{value:.6g}" if abs(value) > PRINT_ZERO else "0"
             else:
                 computed = _fmt(row.computed)
             mark = "agrees" if row.agrees else "DISAGREES"

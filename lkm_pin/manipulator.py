@@ -46,6 +46,9 @@ CLOSURE_TOLERANCE = 1e-8
 #: Default stick radius as a fraction of the shortest stick.
 DEFAULT_RADIUS_FRACTION = 0.05
 
+#: Largest deviation of a URDF joint axis from its sticks' normal accepted on loading.
+AXIS_TOLERANCE = 1e-9
+
 #: Degrees of freedom removed by closing one spatial loop.
 LOOP_CONSTRAINTS = 6
 
@@ -164,7 +167,9 @@ class KnotManipulator:
             density=float(density),
         )
         self._load(text)
-        if not np.allclose(self.knot.vertices, knot.vertices, rtol=0.0, atol=1e-12 * knot.scale):
+        if not np.allclose(
+            self.knot.vertices, knot.vertices, rtol=0.0, atol=GEOMETRY_TOLERANCE * knot.scale
+        ):
             raise LKMError("internal error: the URDF does not reproduce the knot's vertices")
         if active is None:
             from .velocity import default_active_set
@@ -226,7 +231,7 @@ class KnotManipulator:
             knot = LatticeKnot(vertices=vertices, labels=spec.labels, name=spec.knot_name)
         except KnotGeometryError as exc:
             raise URDFError(f"the URDF's joints do not form a valid lattice knot: {exc}") from None
-        if not np.allclose(np.array(urdf_axes), knot.home_axes, atol=1e-9):
+        if not np.allclose(np.array(urdf_axes), knot.home_axes, atol=AXIS_TOLERANCE):
             bad = int(np.argmax(np.abs(np.array(urdf_axes) - knot.home_axes).max(axis=1)))
             raise URDFError(
                 f"joint {spec.labels[bad]}'s URDF axis {urdf_axes[bad].round(12).tolist()} is not "
