@@ -167,7 +167,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def _labelled(robot: KnotManipulator, q: np.ndarray) -> str:
-    return "  ".join(f"{label}={value:+.9f}" for label, value in zip(robot.labels, q, strict=True))
+    return "  ".join(f"{label}={value:+.12f}" for label, value in zip(robot.labels, q, strict=True))
 
 
 def cmd_solve(args: argparse.Namespace) -> int:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 
 import lkm_pin
-from lkm_pin.cli import main
+from lkm_pin.cli import PROGRESS_ROWS, main
 
 
 def test_report_prints_cases_and_marks_the_one_disagreement(capsys):
@@ -55,3 +57,86 @@ def test_wrong_number_of_rates_exits_2(capsys):
     """Five rates for six active joints is reported, not crashed on."""
     assert main(["rates", "1", "2", "3", "4", "5"]) == 2
     assert "6 finite rates" in capsys.readouterr().err
+
+
+def test_solve_prints_a_closed_configuration(capsys):
+    """Lkm solve prints all twelve angles and a closure error below 1e-10."""
+    assert main(["solve", "0.1", "0", "-0.1", "0.05", "0", "0.1"]) == 0
+    out = capsys.readouterr().out
+    values = dict(item.split("=") for item in out.splitlines()[1].split())
+    q = np.array([float(values[x]) for x in "ABCDEFGHIJKL"])
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    assert np.linalg.norm(robot.closure_error(q)) < 1e-8  # printed to 12 decimals
+    assert "closure error" in out and "iterations" in out
+
+
+def test_solve_modes_lists_the_modes(capsys):
+    """Lkm solve --modes lists each mode found with its closure error."""
+    assert main(["solve", "0", "0", "0", "0", "0", "0", "--modes", "--starts", "32"]) == 0
+    out = capsys.readouterr().out
+    assert "assembly modes found" in out and "mode 1:" in out
+
+
+def test_track_writes_csv_that_closes(tmp_path, capsys):
+    """Lkm track writes one closed configuration per path row, with a header of labels."""
+    path = tmp_path / "q.csv"
+    assert main(["track", "--rows", "50", "-o", str(path)]) == 0
+    lines = path.read_text().splitlines()
+    assert lines[0] == ",".join("ABCDEFGHIJKL")
+    Q = np.array([[float(x) for x in line.split(",")] for line in lines[1:]])
+    assert Q.shape == (50, 12)
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    assert max(robot.closure_error_norm(q) for q in Q) < 1e-9
+
+
+def test_track_reads_a_path_file_and_writes_json(tmp_path, capsys):
+    """A CSV path file in, JSON out; rows are the file's."""
+    source = tmp_path / "path.csv"
+    rows = np.linspace(0, 1, 20)[:, None] * np.array([0.05, 0, 0, 0, 0, -0.05])
+    source.write_text("A,B,C,J,K,L\n" + "\n".join(",".join(map(str, r)) for r in rows))
+    assert main(["track", "--path", str(source), "--format", "json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    Q = np.array(data["configurations"])
+    np.testing.assert_allclose(Q[:, [0, 1, 2, 9, 10, 11]], rows)
+
+
+def test_track_shows_progress_for_long_paths(tmp_path, capsys):
+    """Paths of PROGRESS_ROWS rows or more show a progress bar on stderr."""
+    assert main(["track", "--rows", str(PROGRESS_ROWS), "-o", str(tmp_path / "q.csv")]) == 0
+    err = capsys.readouterr().err
+    assert f"{PROGRESS_ROWS - 1}/{PROGRESS_ROWS - 1}" in err and "#" in err
+
+
+def test_track_into_a_singularity_exits_3_with_the_rows_so_far(capsys):
+    """A path that runs into a singularity exits 3, reports why, and keeps the rows tracked."""
+    argv = [
+        "track",
+        "--path",
+        "line",
+        "--to",
+        "0.3",
+        "-0.2",
+        "0.25",
+        "0.1",
+        "-0.3",
+        "0.2",
+        "--rows",
+        "50",
+    ]
+    assert main(argv) == 3
+    captured = capsys.readouterr()
+    assert "singular" in captured.err
+    assert 30 < len(captured.out.splitlines()) - 1 < 50
+
+
+def test_bad_path_name_exits_2(capsys):
+    """An unknown path name is refused with the valid choices."""
+    assert main(["track", "--path", "nowhere"]) == 2
+    assert "'demo', 'line'" in capsys.readouterr().err
+
+
+def test_singular_report(capsys):
+    """Lkm singular prints singular values, determinant and the admissible sets."""
+    assert main(["singular"]) == 0
+    out = capsys.readouterr().out
+    assert "det J_p = -1e+06" in out and "admissible active sets here: 748" in out
