@@ -58,8 +58,11 @@ def main() -> None:
             inputs.append(a)
         except lkm_pin.ClosureError:
             pass
-    print(f"trefoil a, b, c = 150, 100, 50; {len(inputs)} of {len(candidates)} random active "
-          "inputs within +-0.2 rad close (the others have no closed configuration near home)")
+    print(
+        f"trefoil a, b, c = 150, 100, 50; {len(inputs)} of {len(candidates)} random active "
+        "inputs within +-0.2 rad close from home (the damped Newton from home does not close "
+        "the others; a multi-start search may)"
+    )
 
     # (b) bare Pinocchio calls of one iteration, at home
     q_pin = robot.to_pinocchio(np.zeros(12))
@@ -104,16 +107,24 @@ def main() -> None:
 
     print(f"{'':34}{'median':>12}{'ratio':>12}")
     print(f"{'bare Pinocchio calls, 1 iteration':34}{t_bare * 1e6:10.1f}us{1.0:11.1f}x")
-    print(f"{'solve_closure':34}{t_solve * 1e6:10.1f}us{t_solve / t_bare:11.1f}x   "
-          f"{np.mean(iterations):.2f} iterations")
-    print(f"{'scipy least_squares (2-point)':34}{t_scipy * 1e6:10.1f}us{t_scipy / t_bare:11.1f}x   "
-          f"{scipy_nfev:.1f} evaluations, final error <= {scipy_err:.1e}")
-    print(f"{'track, per row (1000 rows)':34}{t_track / 1000 * 1e6:10.1f}us"
-          f"{t_track / 1000 / t_bare:11.1f}x   whole path {t_track * 1e3:.1f} ms")
+    print(
+        f"{'solve_closure':34}{t_solve * 1e6:10.1f}us{t_solve / t_bare:11.1f}x   "
+        f"{np.mean(iterations):.2f} iterations"
+    )
+    print(
+        f"{'scipy least_squares (2-point)':34}{t_scipy * 1e6:10.1f}us{t_scipy / t_bare:11.1f}x   "
+        f"{scipy_nfev:.1f} evaluations, final error <= {scipy_err:.1e}"
+    )
+    print(
+        f"{'track, per row (1000 rows)':34}{t_track / 1000 * 1e6:10.1f}us"
+        f"{t_track / 1000 / t_bare:11.1f}x   whole path {t_track * 1e3:.1f} ms"
+    )
     print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
-    print(f"solve_closure is {t_scipy / t_solve:.0f}x faster than scipy least_squares, and "
-          f"{t_solve / t_bare:.1f}x the bare calls of one iteration "
-          f"({t_solve / t_bare / np.mean(iterations):.1f}x per iteration)")
+    print(
+        f"solve_closure is {t_scipy / t_solve:.0f}x faster than scipy least_squares, and "
+        f"{t_solve / t_bare:.1f}x the bare calls of one iteration "
+        f"({t_solve / t_bare / np.mean(iterations):.1f}x per iteration)"
+    )
 
 
 if __name__ == "__main__":

@@ -145,6 +145,7 @@ class ClosureProblem:
         self.scale = robot.knot.scale
         self.weights = np.array([1 / self.scale] * 3 + [1.0] * 3)  # Pinocchio (lin; ang)
         self.step = np.zeros(robot.model.nv)
+        self.home = robot.to_pinocchio(None)
 
     def evaluate(self, q_pin: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
         """Kinematics and joint Jacobians at q_pin; the normalised error and both norms."""
@@ -294,11 +295,22 @@ def solve(
             J_p is singular at the solution.
     """
     actives = _check_active_angles(robot, active_angles)
-    angles = robot.check_configuration(q_guess).copy()
-    angles[robot.active_columns] = actives
     problem = closure_problem(robot)
-    out = _newton(problem, robot.to_pinocchio(angles), angles, max_iterations)
-    sigma = _sigma_ratio(problem.paper_passive(problem.jacobian_here()[:, problem.passive_v]))
+    if q_guess is None:  # home, with the actives turned: exact on the circle
+        angles = np.zeros(robot.n)
+        angles[problem.active] = actives
+        problem.step[:] = 0.0
+        problem.step[problem.active_v] = actives
+        q_pin = np.asarray(pin.integrate(problem.model, problem.home, problem.step))
+    else:
+        angles = robot.check_configuration(q_guess).copy()
+        angles[problem.active] = actives
+        q_pin = robot.to_pinocchio(angles)
+    out = _newton(problem, q_pin, angles, max_iterations)
+    # At the returned iterate the kinematics are current; within the tolerance of
+    # closure Jlog6 is the identity, so J_c alone gives the singular values.
+    jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
+    sigma = _sigma_ratio(problem.paper_passive(jc[:, problem.passive_v]))
     if not _converged(out.raw, out.merit):
         reason = (
             "the iteration budget ran out"
