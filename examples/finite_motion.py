@@ -28,7 +28,7 @@ def main() -> None:
     path = closure.demo_path(robot, rows=101)
     Q = robot.track(path)
     sigma = [robot.singularity(q).jp_singular_values for q in Q[::20]]
-    print("sigma_min / sigma_max along the path:", [round(s[-1] / s[0], 4) for s in sigma])
+    print("sigma_min / sigma_max along the path:", [round(float(s[-1] / s[0]), 4) for s in sigma])
     print("back home:", np.allclose(Q[-1], 0.0, atol=1e-9))
 
     # 5. Drive it into a singularity: tracking stops before crossing it.
