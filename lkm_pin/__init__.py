@@ -12,6 +12,7 @@ from .errors import (
     SingularActiveSetError,
     TrackingError,
     URDFError,
+    ViewerError,
 )
 from .lattice import LatticeKnot, trefoil
 from .manipulator import KnotManipulator, load_urdf
@@ -37,6 +38,7 @@ __all__ = [
     "TrackingError",
     "Twist",
     "URDFError",
+    "ViewerError",
     "__version__",
     "admissible_active_sets",
     "load_urdf",

@@ -9,6 +9,8 @@ Subcommands:
 * ``lkm solve A1 ... A6``: close the loop (``--modes``: all assembly modes found).
 * ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
 * ``lkm singular``: singular values, determinant and condition of J_p.
+* ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
+* ``lkm snapshot FILE.png``: render that scene with headless Chromium.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +35,8 @@ from .manipulator import KnotManipulator, load_urdf
 from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
 from .velocity import admissible_active_sets
 
+if TYPE_CHECKING:
+    from .viewer import Viewer
 
 #: Printed as 0: values below this (relative to the largest printed with them).
 PRINT_ZERO = 1e-9
@@ -306,6 +311,71 @@ def cmd_singular(args: argparse.Namespace) -> int:
     return 0
 
 
+def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
+    from .viewer import Viewer
+
+    robot = _robot_from_args(args)
+    viewer = Viewer(
+        robot,
+        zmq_url=args.zmq_url,
+        host=args.host,
+        port=args.port,
+        axes=not args.no_axes,
+        labels=not args.no_labels,
+    )
+    return robot, viewer
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    """Serve the manipulator in a Meshcat scene until Ctrl-C."""
+    from .viewer import wait_forever
+
+    robot, viewer = _viewer_for(args)
+    with viewer:
+        if args.twist:
+            viewer.show_twist(robot.end_effector_twist(args.twist))
+        note = ""
+        if args.animate:
+            path = track(robot, demo_path(robot, args.rows))
+            viewer.play(path, fps=args.fps)
+            note = (
+                f"\nplaying a tracked demonstration loop of {len(path)} configurations "
+                "(open Controls > Animations to replay)"
+            )
+        wait_forever(viewer, f"Meshcat scene at {viewer.url}{note}\nCtrl-C to stop")
+    return 0
+
+
+def cmd_snapshot(args: argparse.Namespace) -> int:
+    """Render the scene to a PNG with headless Chromium."""
+    from .viewer import snapshot
+
+    robot, viewer = _viewer_for(args)
+    with viewer:
+        if args.q is not None:
+            viewer.show(args.q)
+        if args.twist:
+            viewer.show_twist(robot.end_effector_twist(args.twist, args.q))
+        out = snapshot(viewer, args.output, width=args.width, height=args.height)
+    print(f"wrote {out}")
+    return 0
+
+
+def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--zmq-url", default=None, help="use a running meshcat-server")
+    parser.add_argument("--host", default="127.0.0.1", help="address the server listens on")
+    parser.add_argument("--port", type=int, default=None, help="web port (default: from 7000)")
+    parser.add_argument("--no-axes", action="store_true", help="no joint-axis arrows")
+    parser.add_argument("--no-labels", action="store_true", help="no joint labels")
+    parser.add_argument(
+        "--twist",
+        type=float,
+        nargs="+",
+        default=None,
+        help="draw the end-effector screw axis for these active rates",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lkm``."""
     parser = argparse.ArgumentParser(
@@ -363,6 +433,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_knot_options(singular)
     singular.set_defaults(func=cmd_singular)
+
+    view = sub.add_parser("view", help="show the manipulator in a browser (Meshcat)")
+    _add_knot_options(view)
+    _add_viewer_options(view)
+    view.add_argument(
+        "--animate", action="store_true", help="play a tracked demonstration loop of active motion"
+    )
+    view.add_argument("--rows", type=int, default=120, help="configurations of the animation")
+    view.add_argument("--fps", type=float, default=30.0, help="animation frame rate")
+    view.set_defaults(func=cmd_view)
+
+    snap = sub.add_parser("snapshot", help="render the Meshcat scene to a PNG (headless Chromium)")
+    snap.add_argument("output", help="PNG file to write")
+    snap.add_argument("--q", type=float, nargs="+", default=None, help="configuration to show")
+    snap.add_argument("--width", type=int, default=1024)
+    snap.add_argument("--height", type=int, default=768)
+    _add_knot_options(snap)
+    _add_viewer_options(snap)
+    snap.set_defaults(func=cmd_snapshot)
 
     info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
     _add_knot_options(info)

@@ -167,3 +167,7 @@ class TrackingError(LKMError):
         self.smallest_singular_value = smallest_singular_value
         self.configurations = configurations
         self.last_configuration = last_configuration
+
+
+class ViewerError(LKMError):
+    """The Meshcat server or the browser could not be started or reached."""

@@ -386,6 +386,11 @@ class KnotManipulator:
         return self._spec.joint_names
 
     @property
+    def reversed_joints(self) -> tuple[bool, ...]:
+        """Per joint in loop order: whether its URDF joint runs backward (axis -s)."""
+        return self._spec.reversed
+
+    @property
     def joint_ids(self) -> tuple[int, ...]:
         """Pinocchio joint ids in loop order."""
         return self._joint_ids

@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 import lkm_pin
 from lkm_pin.cli import PROGRESS_ROWS, main
+from lkm_pin.viewer import find_chromium
 
 
 def test_report_prints_cases_and_marks_the_one_disagreement(capsys):
@@ -140,3 +149,68 @@ def test_singular_report(capsys):
     assert main(["singular"]) == 0
     out = capsys.readouterr().out
     assert "det J_p = -1e+06" in out and "admissible active sets here: 748" in out
+
+
+def _servers_of(pid: int) -> list[str]:
+    """Command lines of Meshcat servers started by process pid that are still alive."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            command = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+            state = (entry / "stat").read_text().split()[2]
+        except OSError:
+            continue
+        if "lkm_pin.meshcat_server" in command and f"--parent {pid}" in command and state != "Z":
+            found.append(command)
+    return found
+
+
+def test_view_serves_until_interrupted_and_leaves_no_server():
+    """Lkm view prints the URL, serves, and on Ctrl-C exits 0 with its server gone."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "lkm_pin.cli", "view", "--animate", "--rows", "20"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        first = process.stdout.readline()
+        assert first.startswith("Meshcat scene at http://127.0.0.1:")
+        assert _servers_of(process.pid)
+        process.send_signal(signal.SIGINT)
+        assert process.wait(timeout=30) == 0
+    finally:
+        process.kill()
+        process.stdout.close()
+    deadline = time.monotonic() + 10
+    while _servers_of(process.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _servers_of(process.pid)
+
+
+def test_view_on_a_port_in_use_exits_2(capsys):
+    """Lkm view --port P with P taken reports the port and exits 2."""
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        assert main(["view", "--port", str(port)]) == 2
+    assert f"port {port}" in capsys.readouterr().err
+
+
+def test_snapshot_writes_a_png(tmp_path, capsys):
+    """Lkm snapshot FILE.png writes a picture with the red active joints in it."""
+    try:
+        find_chromium()
+    except lkm_pin.ViewerError as exc:
+        if os.environ.get("LKM_REQUIRE_BROWSER") == "1":
+            raise
+        pytest.skip(f"no Chromium: {exc}")
+    from PIL import Image
+
+    out = tmp_path / "s.png"
+    assert main(["snapshot", str(out), "--width", "640", "--height", "480"]) == 0
+    image = np.asarray(Image.open(out).convert("RGB"), dtype=int)
+    red = (image[..., 0] > 150) & (image[..., 1] < 90) & (image[..., 2] < 90)
+    assert image.shape == (480, 640, 3) and red.sum() > 50

@@ -14,16 +14,16 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 
 
+#: Arguments that make the serving examples stop by themselves.
+EXAMPLE_ARGS = {"view_trefoil.py": ["--seconds", "1"], "animate_trefoil.py": ["--seconds", "1"]}
+
+
 @pytest.mark.parametrize("script", EXAMPLES, ids=lambda p: p.name)
 def test_example_runs(script):
-    """Each example exits 0 as `python examples/NAME.py`."""
+    """Each example exits 0 as `python examples/NAME.py` (serving ones with --seconds 1)."""
+    args = [sys.executable, str(script), *EXAMPLE_ARGS.get(script.name, [])]
     result = subprocess.run(
-        [sys.executable, str(script)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        cwd=ROOT,
-        check=False,
+        args, capture_output=True, text=True, timeout=300, cwd=ROOT, check=False
     )
     assert result.returncode == 0, result.stderr
 

@@ -1,0 +1,640 @@
+"""Meshcat view of a knot manipulator, served to a browser from a local server.
+
+:class:`Viewer` starts a Meshcat server bound to 127.0.0.1 (or connects to a
+running ``meshcat-server`` given its zmq URL), loads the manipulator's URDF
+visual geometry through Pinocchio's ``MeshcatVisualizer`` (stick cylinders,
+joint spheres: red where active, as in the paper's Fig. 2), and adds the fixed
+frame's axes at joint A, an arrow along each joint axis and stroke-drawn joint
+labels A, B, C, ... The whole scene is scaled to about 2 Meshcat units and
+centred, whatever the knot's unit of length.
+
+:func:`snapshot` renders the scene to a PNG through headless Chromium.
+
+This module is the only one that imports meshcat; the analyses never import it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import weakref
+from pathlib import Path
+from typing import TYPE_CHECKING
+from urllib.parse import urlparse
+
+import meshcat
+import meshcat.animation
+import meshcat.geometry as mg
+import numpy as np
+import pinocchio as pin
+import zmq
+from numpy.typing import ArrayLike, NDArray
+from pinocchio.visualize import MeshcatVisualizer
+
+from .errors import InputError, ViewerError
+from .manipulator import as_real_array
+
+if TYPE_CHECKING:
+    from .manipulator import KnotManipulator
+    from .screws import Twist
+
+#: Seconds to wait for a Meshcat server to start or answer.
+SERVER_TIMEOUT = 30.0
+#: Size of the knot in the scene [Meshcat units] after scaling.
+SCENE_SIZE = 2.0
+#: Colours (0xRRGGBB).
+AXIS_COLOUR = 0x333333
+LABEL_COLOUR = 0x111111
+TWIST_COLOUR = 0x10A040
+#: Direction the camera looks from, in the fixed frame (x, y, z), and its distance
+#: from the knot's centre [Meshcat units]; labels face this direction.
+VIEW_FROM = np.array([1.0, -1.6, 0.9])
+CAMERA_DISTANCE = 3.0
+#: Chromium flags that render WebGL headless on these machines.
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+)
+
+ROOT = "lkm"
+
+
+class _Server:
+    """A ``lkm_pin.meshcat_server`` subprocess and its URLs."""
+
+    def __init__(self, host: str, port: int | None, zmq_port: int | None, timeout: float) -> None:
+        args = [
+            sys.executable,
+            "-u",
+            "-m",
+            "lkm_pin.meshcat_server",
+            "--host",
+            host,
+            "--parent",
+            str(os.getpid()),
+        ]
+        if port is not None:
+            args += ["--port", str(port)]
+        if zmq_port is not None:
+            args += ["--zmq-port", str(zmq_port)]
+        try:
+            self.process = subprocess.Popen(
+                args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+            )
+        except OSError as exc:
+            raise ViewerError(
+                f"cannot start the Meshcat server ({' '.join(args)}): {exc}"
+            ) from None
+        lines: dict[str, str] = {}
+        deadline = time.monotonic() + timeout
+        assert self.process.stdout is not None
+        while "web_url" not in lines:
+            line = self.process.stdout.readline().strip()
+            if line.startswith("error="):
+                self.stop()
+                raise ViewerError(line[len("error=") :])
+            if not line and self.process.poll() is not None:
+                errors = self.process.stderr.read() if self.process.stderr else ""
+                raise ViewerError(
+                    f"the Meshcat server exited with status {self.process.returncode}: "
+                    f"{errors.strip()[-500:]}"
+                )
+            if "=" in line:
+                key, value = line.split("=", 1)
+                lines[key] = value
+            if time.monotonic() > deadline:
+                self.stop()
+                raise ViewerError(f"the Meshcat server did not start within {timeout:g} s")
+        self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        for stream in (self.process.stdout, self.process.stderr):
+            if stream is not None:
+                stream.close()
+
+
+def _check_server(zmq_url: str, timeout: float) -> str:
+    """Ask a running Meshcat server for its web URL, failing clearly if none answers."""
+    parsed = urlparse(zmq_url)
+    if parsed.scheme != "tcp" or not parsed.hostname or not parsed.port:
+        raise ViewerError(f"zmq_url must look like tcp://127.0.0.1:6000, got {zmq_url!r}")
+    try:
+        with socket.create_connection((parsed.hostname, parsed.port), timeout=timeout):
+            pass
+    except OSError as exc:
+        raise ViewerError(
+            f"no Meshcat server listens at {zmq_url} ({exc.strerror or exc}); "
+            "start one with `meshcat-server` or pass zmq_url=None"
+        ) from None
+    context: zmq.Context = zmq.Context.instance()
+    request = context.socket(zmq.REQ)
+    request.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+    request.setsockopt(zmq.LINGER, 0)
+    try:
+        request.connect(zmq_url)
+        request.send(b"url")
+        return str(request.recv().decode())
+    except zmq.Again:
+        raise ViewerError(f"the server at {zmq_url} did not answer as Meshcat does") from None
+    finally:
+        request.close()
+
+
+# A minimal stroke font: polylines in a 0.6 x 1 box, for labels and twist captions.
+_O = [(0.1, 0), (0, 0.1), (0, 0.9), (0.1, 1), (0.5, 1), (0.6, 0.9), (0.6, 0.1), (0.5, 0), (0.1, 0)]
+_P = [(0, 0), (0, 1), (0.5, 1), (0.6, 0.9), (0.6, 0.6), (0.5, 0.5), (0, 0.5)]
+_C = [(0.6, 0.9), (0.5, 1), (0.1, 1), (0, 0.9), (0, 0.1), (0.1, 0), (0.5, 0), (0.6, 0.1)]
+_S = [
+    (0.6, 0.9),
+    (0.5, 1),
+    (0.1, 1),
+    (0, 0.9),
+    (0, 0.6),
+    (0.1, 0.5),
+    (0.5, 0.5),
+    (0.6, 0.4),
+    (0.6, 0.1),
+    (0.5, 0),
+    (0.1, 0),
+    (0, 0.1),
+]
+STROKES: dict[str, list[list[tuple[float, float]]]] = {
+    "A": [[(0, 0), (0.3, 1), (0.6, 0)], [(0.12, 0.4), (0.48, 0.4)]],
+    "B": [
+        [(0, 0), (0, 1), (0.45, 1), (0.55, 0.9), (0.55, 0.6), (0.45, 0.5), (0, 0.5)],
+        [(0.45, 0.5), (0.6, 0.4), (0.6, 0.1), (0.5, 0), (0, 0)],
+    ],
+    "C": [_C],
+    "D": [[(0, 0), (0, 1), (0.4, 1), (0.6, 0.8), (0.6, 0.2), (0.4, 0), (0, 0)]],
+    "E": [[(0.6, 0), (0, 0), (0, 1), (0.6, 1)], [(0, 0.5), (0.45, 0.5)]],
+    "F": [[(0, 0), (0, 1), (0.6, 1)], [(0, 0.5), (0.45, 0.5)]],
+    "G": [[*_C[:-1], (0.6, 0.1), (0.6, 0.45), (0.35, 0.45)]],
+    "H": [[(0, 0), (0, 1)], [(0.6, 0), (0.6, 1)], [(0, 0.5), (0.6, 0.5)]],
+    "I": [[(0.3, 0), (0.3, 1)], [(0.1, 0), (0.5, 0)], [(0.1, 1), (0.5, 1)]],
+    "J": [[(0.6, 1), (0.6, 0.15), (0.45, 0), (0.15, 0), (0, 0.15)]],
+    "K": [[(0, 0), (0, 1)], [(0.6, 1), (0, 0.4)], [(0.2, 0.6), (0.6, 0)]],
+    "L": [[(0, 1), (0, 0), (0.6, 0)]],
+    "M": [[(0, 0), (0, 1), (0.3, 0.5), (0.6, 1), (0.6, 0)]],
+    "N": [[(0, 0), (0, 1), (0.6, 0), (0.6, 1)]],
+    "O": [_O],
+    "P": [_P],
+    "Q": [_O, [(0.4, 0.2), (0.65, -0.05)]],
+    "R": [_P, [(0.3, 0.5), (0.6, 0)]],
+    "S": [_S],
+    "T": [[(0, 1), (0.6, 1)], [(0.3, 1), (0.3, 0)]],
+    "U": [[(0, 1), (0, 0.1), (0.1, 0), (0.5, 0), (0.6, 0.1), (0.6, 1)]],
+    "V": [[(0, 1), (0.3, 0), (0.6, 1)]],
+    "W": [[(0, 1), (0.15, 0), (0.3, 0.5), (0.45, 0), (0.6, 1)]],
+    "X": [[(0, 0), (0.6, 1)], [(0, 1), (0.6, 0)]],
+    "Y": [[(0, 1), (0.3, 0.5), (0.6, 1)], [(0.3, 0.5), (0.3, 0)]],
+    "Z": [[(0, 1), (0.6, 1), (0, 0), (0.6, 0)]],
+    "0": [_O, [(0.05, 0.1), (0.55, 0.9)]],
+    "1": [[(0.15, 0.8), (0.3, 1), (0.3, 0)], [(0.1, 0), (0.5, 0)]],
+    "2": [[(0, 0.9), (0.1, 1), (0.5, 1), (0.6, 0.9), (0.6, 0.6), (0, 0), (0.6, 0)]],
+    "3": [
+        [
+            (0, 1),
+            (0.6, 1),
+            (0.3, 0.55),
+            (0.5, 0.55),
+            (0.6, 0.45),
+            (0.6, 0.1),
+            (0.5, 0),
+            (0.1, 0),
+            (0, 0.1),
+        ]
+    ],
+    "4": [[(0.45, 0), (0.45, 1), (0, 0.3), (0.6, 0.3)]],
+    "5": [[(0.6, 1), (0, 1), (0, 0.55), (0.5, 0.55), (0.6, 0.45), (0.6, 0.1), (0.5, 0), (0, 0)]],
+    "6": [
+        [
+            (0.55, 1),
+            (0.15, 1),
+            (0, 0.8),
+            (0, 0.1),
+            (0.1, 0),
+            (0.5, 0),
+            (0.6, 0.1),
+            (0.6, 0.4),
+            (0.5, 0.5),
+            (0, 0.5),
+        ]
+    ],
+    "7": [[(0, 1), (0.6, 1), (0.2, 0)]],
+    "8": [
+        [
+            (0.1, 0.5),
+            (0, 0.6),
+            (0, 0.9),
+            (0.1, 1),
+            (0.5, 1),
+            (0.6, 0.9),
+            (0.6, 0.6),
+            (0.5, 0.5),
+            (0.1, 0.5),
+            (0, 0.4),
+            (0, 0.1),
+            (0.1, 0),
+            (0.5, 0),
+            (0.6, 0.1),
+            (0.6, 0.4),
+            (0.5, 0.5),
+        ]
+    ],
+    "9": [
+        [
+            (0.6, 0.5),
+            (0.1, 0.5),
+            (0, 0.6),
+            (0, 0.9),
+            (0.1, 1),
+            (0.5, 1),
+            (0.6, 0.9),
+            (0.6, 0.1),
+            (0.5, 0),
+            (0.05, 0),
+        ]
+    ],
+    "=": [[(0.05, 0.35), (0.55, 0.35)], [(0.05, 0.65), (0.55, 0.65)]],
+    "-": [[(0.05, 0.5), (0.55, 0.5)]],
+    "+": [[(0.05, 0.5), (0.55, 0.5)], [(0.3, 0.25), (0.3, 0.75)]],
+    ".": [[(0.25, 0), (0.35, 0), (0.35, 0.1), (0.25, 0.1), (0.25, 0)]],
+    " ": [],
+}
+
+
+def text_segments(text: str, height: float) -> NDArray[np.float64]:
+    """(k, 2) endpoints (pairs of rows) of the strokes of text in the plane, left-aligned at 0."""
+    points: list[tuple[float, float]] = []
+    for index, char in enumerate(text.upper()):
+        for line in STROKES.get(char, STROKES["-"]):
+            for a, b in itertools.pairwise(line):
+                points += [(0.85 * index + a[0], a[1]), (0.85 * index + b[0], b[1])]
+    return np.array(points, dtype=float).reshape(-1, 2) * height
+
+
+def _view_basis() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Right and up unit vectors of the plane facing the default view direction."""
+    towards_camera = VIEW_FROM / np.linalg.norm(VIEW_FROM)
+    up = np.array([0.0, 0.0, 1.0]) - towards_camera[2] * towards_camera
+    up /= np.linalg.norm(up)
+    return np.cross(up, towards_camera), up
+
+
+def _line_object(points: NDArray[np.float64], colour: int) -> mg.LineSegments:
+    return mg.LineSegments(
+        mg.PointsGeometry(np.asarray(points, dtype=np.float32).T),
+        mg.LineBasicMaterial(color=colour, linewidth=2),
+    )
+
+
+class Viewer:
+    """A knot manipulator in a Meshcat scene.
+
+    Args:
+        robot: The manipulator.
+        zmq_url: Connect to this running Meshcat server (``tcp://host:port``)
+            instead of starting one.
+        host: Address the started server listens on (default loopback only).
+        port: Web port of the started server (default: the first free from 7000).
+        axes: Draw an arrow along each joint axis.
+        labels: Draw the joint labels.
+
+    Raises:
+        ViewerError: If the server cannot be started or reached, or the port is in use.
+
+    The server the viewer starts is stopped by :meth:`close`, by leaving a
+    ``with`` block, when the viewer is garbage collected, at interpreter exit,
+    and (through its watchdog) when this process dies.
+    """
+
+    def __init__(
+        self,
+        robot: KnotManipulator,
+        zmq_url: str | None = None,
+        *,
+        host: str = "127.0.0.1",
+        port: int | None = None,
+        axes: bool = True,
+        labels: bool = True,
+    ) -> None:
+        self.robot = robot
+        self._server: _Server | None = None
+        if zmq_url is None:
+            self._server = _Server(host, port, None, SERVER_TIMEOUT)
+            zmq_url = self._server.zmq_url
+            self._finalizer = weakref.finalize(self, self._server.stop)
+        else:
+            _check_server(zmq_url, SERVER_TIMEOUT)
+            self._finalizer = weakref.finalize(self, lambda: None)
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+            self.meshcat = meshcat.Visualizer(zmq_url=zmq_url)
+        model = robot.model
+        self.visual_model = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.VISUAL)
+        collision = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.COLLISION)
+        self.visualizer = MeshcatVisualizer(model, collision, self.visual_model)
+        self.visualizer.initViewer(viewer=self.meshcat)
+        self.visualizer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
+        self._axes, self._labels = axes, labels
+        self._twist_count = 0
+        self._place_scene()
+        self._draw_static()
+        self.show(None)
+
+    # ------------------------------------------------------------------ scene
+
+    def _place_scene(self) -> None:
+        vertices = self.robot.knot.vertices
+        low, high = vertices.min(axis=0), vertices.max(axis=0)
+        self.extent = float(np.max(high - low))
+        self.scale = SCENE_SIZE / self.extent
+        centre = 0.5 * (low + high)
+        T = np.eye(4)
+        T[:3, :3] *= self.scale
+        T[:3, 3] = -self.scale * centre
+        self.meshcat[ROOT].set_transform(T)
+        floor = np.eye(4)
+        floor[2, 3] = -0.5 * self.scale * float(high[2] - low[2])
+        self.meshcat["/Grid"].set_transform(floor)  # the ground grid just under the knot
+        self.set_camera(VIEW_FROM)
+
+    def set_camera(self, direction: ArrayLike, distance: float = CAMERA_DISTANCE) -> None:
+        """Look at the knot's centre from this direction of the fixed frame (x, y, z)."""
+        d = np.asarray(direction, dtype=float)
+        d = distance * d / np.linalg.norm(d)
+        # The camera node is in three.js's y-up frame: (x, y, z) -> (x, z, -y).
+        self.meshcat["/Cameras/default/rotated/<object>"].set_property(
+            "position", [float(d[0]), float(d[2]), float(-d[1])]
+        )
+
+    def _draw_static(self) -> None:
+        knot = self.robot.knot
+        size = float(knot.lengths.min())
+        self.meshcat[f"{ROOT}/fixed_frame_A"].set_object(mg.triad(0.6 * size))
+        self.arrow_length = 0.45 * size
+        self.label_height = 0.22 * size
+        if self._axes:
+            shaft = _line_object(np.array([[0, 0, 0], [0, 0, self.arrow_length]]), AXIS_COLOUR)
+            head = mg.Cylinder(
+                0.25 * self.arrow_length, radiusTop=0.0, radiusBottom=0.08 * self.arrow_length
+            )
+            # meshcat cylinders run along y; turn the cone onto z and put it at the tip.
+            tip = np.array([[1, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]], dtype=float)
+            tip[2, 3] = self.arrow_length
+            for label in knot.labels:
+                node = self.meshcat[f"{ROOT}/joint_axes/{label}"]
+                node["shaft"].set_object(shaft)
+                node["head"].set_object(head, mg.MeshLambertMaterial(color=AXIS_COLOUR))
+                node["head"].set_transform(tip)
+        if self._labels:
+            right, up = _view_basis()
+            for label in knot.labels:
+                flat = text_segments(label, self.label_height)
+                points = flat[:, :1] * right + flat[:, 1:] * up
+                self.meshcat[f"{ROOT}/labels/{label}"].set_object(
+                    _line_object(points, LABEL_COLOUR)
+                )
+
+    def _extras(self, q: ArrayLike | None) -> dict[str, NDArray[np.float64]]:
+        """Transforms (in the scaled root frame) of the joint arrows and labels at q."""
+        robot = self.robot
+        q_pin = robot.to_pinocchio(q)
+        data = self.visualizer.data
+        pin.forwardKinematics(robot.model, data, q_pin)
+        transforms: dict[str, NDArray[np.float64]] = {}
+        positions = np.array([data.oMi[j].translation for j in robot.joint_ids])
+        centre = positions.mean(axis=0)
+        for i, (label, j) in enumerate(zip(robot.labels, robot.joint_ids, strict=True)):
+            oMi = data.oMi[j]
+            axis = _current_axis(robot, data, i)
+            if self._axes:
+                T = np.eye(4)
+                T[:3, :3] = _rotation_from_z(axis)
+                T[:3, 3] = oMi.translation
+                transforms[f"{ROOT}/joint_axes/{label}"] = T
+            if self._labels:
+                away = oMi.translation - centre
+                away = away / max(float(np.linalg.norm(away)), 1e-12)
+                T = np.eye(4)
+                T[:3, 3] = oMi.translation + 0.8 * self.label_height * away
+                transforms[f"{ROOT}/labels/{label}"] = T
+        return transforms
+
+    def show(self, q: ArrayLike | None = None) -> None:
+        """Show the configuration q (loop order, default home)."""
+        q_pin = self.robot.to_pinocchio(q)
+        self.visualizer.display(q_pin)
+        for node, T in self._extras(q).items():
+            self.meshcat[node].set_transform(T)
+
+    def show_twist(self, twist: Twist, name: str = "end_effector") -> str:
+        """Draw a twist's screw axis: a line through ``axis_point`` along omega.
+
+        The node is named after the twist's pitch and amplitude, and a caption
+        with both is drawn beside the axis. Returns the node path.
+        """
+        if twist.axis_point is None or twist.direction is None:
+            raise InputError("twist", twist, "a twist with rotation (a screw axis to draw)")
+        point, direction = twist.axis_point, twist.direction
+        half = self.extent
+        pitch, amplitude = twist.pitch, twist.amplitude
+        self.meshcat[f"{ROOT}/twists/{name}"].delete()
+        path = f"{ROOT}/twists/{name}/screw axis h={pitch:.4g} A={amplitude:.4g}"
+        line = np.array([point - half * direction, point + half * direction])
+        self.meshcat[path].set_object(_line_object(line, TWIST_COLOUR))
+        right, up = _view_basis()
+        height = 0.7 * self.label_height
+        flat = text_segments(f"H={pitch:.3g} A={amplitude:.3g}", height)
+        # Caption left of the axis, a little above the point nearest the knot's centre.
+        centre = self.robot.knot.vertices.mean(axis=0)
+        nearest = point + float((centre - point) @ direction) * direction
+        anchor = nearest - (0.35 * half if direction @ up < 0 else -0.35 * half) * direction
+        width = float(flat[:, 0].max()) + 0.5 * height  # right-aligned, left of the axis
+        caption = anchor + (flat[:, :1] - width) * right + flat[:, 1:] * up
+        self.meshcat[f"{ROOT}/twists/{name}/caption"].set_object(
+            _line_object(caption, TWIST_COLOUR)
+        )
+        return path
+
+    def show_points(self, points: ArrayLike, name: str = "points", colour: int = 0x2060C0) -> None:
+        """Draw a cloud of points given in the fixed frame [length] (for example a workspace)."""
+        cloud = np.asarray(points, dtype=float)
+        if cloud.ndim != 2 or cloud.shape[1] != 3:
+            raise InputError("points", getattr(cloud, "shape", points), "an (k, 3) array")
+        colours = np.tile(
+            np.array([((colour >> s) & 255) / 255 for s in (16, 8, 0)]), (len(cloud), 1)
+        )
+        geometry = mg.PointsGeometry(cloud.T.astype(np.float32), color=colours.T.astype(np.float32))
+        size = 0.01 * self.extent
+        self.meshcat[f"{ROOT}/{name}"].set_object(mg.Points(geometry, mg.PointsMaterial(size=size)))
+
+    def play(self, path: ArrayLike, fps: float = 30.0, live: bool = False) -> None:
+        """Animate a (T, n) path of configurations (loop order).
+
+        By default the whole path is sent as a Meshcat animation, which the
+        browser plays with its own controls (Animations > play, time scale,
+        loop). With ``live=True`` the configurations are shown one by one from
+        Python at ``fps``.
+        """
+        Q = as_real_array(path)
+        if Q.ndim != 2 or Q.shape[1] != self.robot.n or not np.isfinite(Q).all() or len(Q) < 1:
+            raise InputError(
+                "path",
+                getattr(Q, "shape", path),
+                f"a (T, {self.robot.n}) array of finite configurations",
+            )
+        if not (math.isfinite(fps) and fps > 0):
+            raise InputError("fps", fps, "a positive frame rate")
+        if live:
+            for q in Q:
+                self.show(q)
+                time.sleep(1.0 / fps)
+            return
+        animation = meshcat.animation.Animation(default_framerate=fps)
+        model, data = self.robot.model, self.visualizer.data
+        geometry, geometry_data = self.visual_model, self.visualizer.visual_data
+        nodes = [
+            self.visualizer.getViewerNodeName(g, pin.GeometryType.VISUAL)
+            for g in geometry.geometryObjects
+        ]
+        for index, q in enumerate(Q):
+            extras = self._extras(q)  # runs forward kinematics on the viewer's data
+            pin.updateGeometryPlacements(model, data, geometry, geometry_data)
+            with animation.at_frame(self.meshcat, index) as frame:
+                for node, placement in zip(nodes, geometry_data.oMg, strict=True):
+                    frame[node].set_transform(placement.homogeneous)
+                for node, T in extras.items():
+                    frame[node].set_transform(T)
+        self.meshcat.set_animation(animation, play=True, repetitions=1)
+        self.show(Q[-1])
+
+    # ------------------------------------------------------------------ server
+
+    @property
+    def url(self) -> str:
+        """Address of the page showing the scene."""
+        return str(self.meshcat.url())
+
+    @property
+    def owns_server(self) -> bool:
+        """Whether this viewer started (and will stop) its server."""
+        return self._server is not None
+
+    @property
+    def server_pid(self) -> int | None:
+        """Process id of the server this viewer started (None if it connected to one)."""
+        return None if self._server is None else self._server.process.pid
+
+    def close(self) -> None:
+        """Stop the server this viewer started (a no-op for a server it connected to)."""
+        with contextlib.suppress(Exception):
+            self.meshcat.window.zmq_socket.close(linger=0)
+        self._finalizer()
+
+    def __enter__(self) -> Viewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"Viewer(url={self.url!r}, owns_server={self.owns_server})"
+
+
+def _current_axis(robot: KnotManipulator, data: pin.Data, i: int) -> NDArray[np.float64]:
+    """Joint i's axis in the fixed frame at the viewer's current kinematics (paper's sense)."""
+    j = robot.joint_ids[i]
+    subspace = np.asarray(data.joints[j].S).reshape(6, -1)[3:6, 0]
+    axis = data.oMi[j].rotation @ subspace
+    return -axis if robot.reversed_joints[i] else axis
+
+
+def _rotation_from_z(axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A rotation taking the z axis onto the unit vector axis."""
+    z = np.array([0.0, 0.0, 1.0])
+    v = np.cross(z, axis)
+    c = float(z @ axis)
+    if np.linalg.norm(v) < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return np.asarray(pin.exp3(v / np.linalg.norm(v) * math.atan2(np.linalg.norm(v), c)))
+
+
+def find_chromium() -> str:
+    """Path of a Chromium executable, or a ViewerError saying how to install one."""
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        found = shutil.which(name)
+        if found:
+            return found
+    raise ViewerError(
+        "no Chromium found on PATH (tried chromium, chromium-browser, google-chrome); "
+        "on Debian: apt-get install chromium"
+    )
+
+
+def snapshot(
+    viewer: Viewer,
+    output: str | Path,
+    width: int = 1024,
+    height: int = 768,
+    budget_ms: int = 5000,
+    chromium: str | None = None,
+) -> Path:
+    """Render the viewer's page to a PNG with headless Chromium and return its path.
+
+    Raises:
+        ViewerError: If Chromium is missing, fails, or writes no image.
+    """
+    target = Path(output).resolve()
+    browser = chromium or find_chromium()
+    with tempfile.TemporaryDirectory(prefix="lkm-chromium-") as profile:
+        args = [
+            browser,
+            *CHROMIUM_FLAGS,
+            f"--user-data-dir={profile}",
+            f"--window-size={width},{height}",
+            f"--virtual-time-budget={budget_ms}",
+            f"--screenshot={target}",
+            viewer.url,
+        ]
+        try:
+            done = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise ViewerError(f"Chromium could not take the screenshot: {exc}") from None
+    if done.returncode != 0 or not target.is_file():
+        raise ViewerError(
+            f"Chromium exited with status {done.returncode} and wrote no image: "
+            f"{done.stderr.strip()[-400:]}"
+        )
+    return target
+
+
+def wait_forever(viewer: Viewer, message: str = "") -> None:
+    """Keep serving until Ctrl-C (the CLI's ``lkm view``)."""
+    if message:
+        print(message, flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        while True:
+            time.sleep(1.0)
