@@ -31,7 +31,7 @@ def main() -> None:
     print("sigma_min / sigma_max along the path:", [round(float(s[-1] / s[0]), 4) for s in sigma])
     print("back home:", np.allclose(Q[-1], 0.0, atol=1e-9))
 
-    # 5. Drive it into a singularity: tracking stops before crossing it.
+    # 5. Drive it towards a collision of links KL and GH: tracking stops before they touch.
     line = closure.line_path(robot, [0.3, -0.2, 0.25, 0.1, -0.3, 0.2], rows=100)
     try:
         robot.track(line)

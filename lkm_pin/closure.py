@@ -81,12 +81,20 @@ class ClosureResult:
         iterations: Newton / LM iterations used.
         error_norm: Norm of the 6D closure error at q (raw, linear part in length units).
         smallest_singular_value: sigma_min / sigma_max of the normalised J_p at q.
+        violations: Joints outside their limits ("D=1.2 not in [-0.5, 1]"); only
+            :func:`assembly_modes` with ``within_limits=False`` returns such results.
     """
 
     q: NDArray[np.float64]
     iterations: int
     error_norm: float
     smallest_singular_value: float
+    violations: tuple[str, ...] = ()
+
+    @property
+    def within_limits(self) -> bool:
+        """Whether every joint is within its limits."""
+        return not self.violations
 
 
 @dataclass(frozen=True)
@@ -279,6 +287,7 @@ def solve(
     active_angles: ArrayLike,
     q_guess: ArrayLike | None = None,
     max_iterations: int = MAX_ITERATIONS,
+    check_limits: bool = True,
 ) -> ClosureResult:
     """Close the loop: passive angles for given active angles, from a guess (default home).
 
@@ -288,11 +297,14 @@ def solve(
         q_guess: Full loop-order configuration whose passive angles start the
             iteration (its active angles are replaced by ``active_angles``).
         max_iterations: Iteration budget.
+        check_limits: Raise if the solution leaves the joint limits (with
+            False, the result lists the violations instead).
 
     Raises:
         ClosureError: If the iteration does not reach :data:`SOLVE_TOLERANCE`
-            (no closed configuration near the guess, or none at all), or if
-            J_p is singular at the solution.
+            (no closed configuration near the guess, or none at all), if J_p
+            is singular at the solution, or if the solution violates the
+            joint limits (the configuration is in ``.configuration``).
     """
     actives = _check_active_angles(robot, active_angles)
     problem = closure_problem(robot)
@@ -326,7 +338,16 @@ def solve(
             out.raw,
             sigma,
         )
-    return ClosureResult(out.angles, out.iterations, out.raw, sigma)
+    violations = tuple(robot.limit_violations(out.angles))
+    if violations and check_limits:
+        raise ClosureError(
+            "the closed configuration violates joint limits: " + ", ".join(violations),
+            out.iterations,
+            out.raw,
+            sigma,
+            configuration=out.angles,
+        )
+    return ClosureResult(out.angles, out.iterations, out.raw, sigma, violations)
 
 
 def compute_singularity(robot: KnotManipulator, q: ArrayLike | None = None) -> SingularityReport:
@@ -374,6 +395,7 @@ def assembly_modes(
     active_angles: ArrayLike,
     starts: int = 256,
     seed: int = 0,
+    within_limits: bool = True,
 ) -> list[ClosureResult]:
     """Distinct closed configurations for the same active angles (multi-start search).
 
@@ -385,6 +407,14 @@ def assembly_modes(
     Each returned mode is verified by its closure error. It is a search, not
     a completeness proof: a mode with a small basin of attraction can be missed.
 
+    Args:
+        robot: The manipulator.
+        active_angles: Active angles, ascending loop order [rad].
+        starts: Number of spread guesses besides home.
+        seed: Seed of the guesses' scrambling.
+        within_limits: Return only modes within the joint limits (default);
+            with False, every mode found, each listing its ``violations``.
+
     Returns:
         The modes, the one nearest home first, then by distance from home.
     """
@@ -394,17 +424,20 @@ def assembly_modes(
     found: list[ClosureResult] = []
     for guess in guesses:
         try:
-            result = solve(robot, actives, guess)
+            result = solve(robot, actives, guess, check_limits=False)
         except ClosureError:
             continue
         q = wrap_angles(result.q)
         if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
             continue
+        violations = tuple(robot.limit_violations(q))
         found.append(
-            ClosureResult(q, result.iterations, result.error_norm, result.smallest_singular_value)
+            ClosureResult(
+                q, result.iterations, result.error_norm, result.smallest_singular_value, violations
+            )
         )
     found.sort(key=lambda m: float(np.linalg.norm(m.q)))
-    return found
+    return [m for m in found if m.within_limits] if within_limits else found
 
 
 class _Tracker:
@@ -423,10 +456,18 @@ class _Tracker:
     """
 
     def __init__(
-        self, problem: ClosureProblem, q_pin: NDArray[np.float64], angles: NDArray[np.float64]
+        self,
+        problem: ClosureProblem,
+        q_pin: NDArray[np.float64],
+        angles: NDArray[np.float64],
+        check_interference: bool = True,
     ) -> None:
         self.problem = problem
         self.q_pin, self.angles = q_pin, angles
+        robot = problem.robot
+        self.low, self.high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
+        self.check_interference = check_interference
+        self.blocking_links: tuple[str, str] | None = None
         problem.evaluate(q_pin)
         self._refresh()
         self._set_reference(problem.paper_passive(self.J[:, problem.passive_v]))
@@ -496,6 +537,22 @@ class _Tracker:
             if not _converged(out.raw, out.merit):
                 return f"the corrector did not converge (closure error {out.raw:.3g})"
             q_pin, angles = out.q_pin, out.angles
+        robot = problem.robot
+        outside = np.flatnonzero((angles < self.low) | (angles > self.high))
+        if len(outside):
+            i = int(outside[0])
+            return (
+                f"limits: joint {robot.labels[i]} would leave [{self.low[i]:g}, "
+                f"{self.high[i]:g}] (at {angles[i]:.6g})"
+            )
+        if self.check_interference:  # the data hold the corrected configuration's kinematics
+            clearance = robot.interference.clearance_here(problem.model, problem.data)
+            if clearance.touching:
+                self.blocking_links = clearance.names
+                return (
+                    f"interference: links {clearance.names[0]} and {clearance.names[1]} "
+                    f"would touch (capsule distance {clearance.distance:.3g})"
+                )
         correction_size = float(abs(angles[passive] - self.angles[passive] - predicted).max())
         allowed = TRACK_CORRECTION_RATIO * float(abs(predicted).max()) + TRACK_ABSOLUTE_STEP
         if correction_size > allowed:
@@ -526,6 +583,7 @@ def track(
     active_path: ArrayLike,
     q_start: ArrayLike | None = None,
     progress: Callable[[int, int], None] | None = None,
+    check_interference: bool = True,
 ) -> NDArray[np.float64]:
     """Follow the branch through q_start along a path of active angles.
 
@@ -535,15 +593,19 @@ def track(
         q_start: A closed configuration whose active angles equal the path's
             first row (default home, which needs a first row of zeros).
         progress: Called as progress(done, total) after each path row.
+        check_interference: Stop before two non-adjacent stick capsules touch
+            (:mod:`lkm_pin.interference`); joint limits are always honoured.
 
     Returns:
         (T, n) configurations in loop order, the first being q_start.
 
     Raises:
-        TrackingError: Before the passive Jacobian would become singular, or
-            if the corrector fails even on the smallest step; it carries the
-            step index, the smallest singular value and the configurations
-            tracked so far.
+        TrackingError: Before the passive Jacobian would become singular,
+            before two links would touch, before a joint would leave its
+            limits, or if the corrector fails even on the smallest step; it
+            carries the step index, the reason, the smallest singular value,
+            the configurations tracked so far, the furthest configuration
+            reached and, for an interference, the two links.
     """
     path = _check_path(robot, active_path)
     q0 = robot.check_configuration(q_start)
@@ -559,7 +621,23 @@ def track(
     _, raw, merit = problem.evaluate(q_pin)
     if not _converged(raw, merit):
         raise InputError("q_start", q_start, f"a closed configuration (closure error {raw:.3g})")
-    tracker = _Tracker(problem, q_pin, q0.copy())
+    violations = robot.limit_violations(q0)
+    if violations:
+        raise InputError(
+            "q_start",
+            q_start,
+            "a configuration within the joint limits, not " + ", ".join(violations),
+        )
+    if check_interference:
+        start_clearance = robot.interference.clearance_here(robot.model, robot.data)
+        if start_clearance.touching:
+            raise InputError(
+                "q_start",
+                q_start,
+                "an interference-free configuration (links "
+                f"{start_clearance.names[0]} and {start_clearance.names[1]} touch)",
+            )
+    tracker = _Tracker(problem, q_pin, q0.copy(), check_interference)
     if tracker.sigma < TRACK_SINGULAR_TOLERANCE:
         raise TrackingError(
             "J_p is (nearly) singular at q_start",
@@ -573,8 +651,9 @@ def track(
     for t in range(1, len(path)):
         reason = tracker.advance(path[t])
         if reason:
+            links = tracker.blocking_links if reason.startswith("interference") else None
             raise TrackingError(
-                reason, t, tracker.exact_sigma(), out[:t].copy(), tracker.angles.copy()
+                reason, t, tracker.exact_sigma(), out[:t].copy(), tracker.angles.copy(), links
             )
         out[t] = tracker.angles
         if progress is not None:

@@ -111,6 +111,28 @@ class URDFError(LKMError, ValueError):
     """A URDF file or string cannot be read as a lattice knot manipulator."""
 
 
+class InterferenceError(LKMError, ValueError):
+    """Two non-adjacent stick capsules touch at the home configuration.
+
+    Attributes:
+        links: The two links by name ("LA", "CD").
+        clearance: Their capsule distance at home [length] (<= 0).
+        largest_radius: The largest stick radius at which home is interference-free.
+    """
+
+    def __init__(
+        self, links: tuple[str, str], clearance: float, radius: float, largest_radius: float
+    ) -> None:
+        super().__init__(
+            f"with stick radius {radius:g} links {links[0]} and {links[1]} already touch at "
+            f"home (capsule distance {clearance:.4g}); the largest radius that fits is "
+            f"{largest_radius:.6g} (valid: 0 < link_radius < {largest_radius:.6g})"
+        )
+        self.links = links
+        self.clearance = clearance
+        self.largest_radius = largest_radius
+
+
 class ClosureError(LKMError):
     """The loop-closure solve failed or ended at a singular passive Jacobian.
 
@@ -123,12 +145,18 @@ class ClosureError(LKMError):
     """
 
     def __init__(
-        self, reason: str, iterations: int, error_norm: float, smallest_singular_value: float
+        self,
+        reason: str,
+        iterations: int,
+        error_norm: float,
+        smallest_singular_value: float,
+        configuration: object = None,
     ) -> None:
         super().__init__(
             f"loop closure failed: {reason} (after {iterations} iterations, closure error "
             f"{error_norm:.3g}, smallest singular value of J_p {smallest_singular_value:.3g})"
         )
+        self.configuration = configuration
         self.reason = reason
         self.iterations = iterations
         self.error_norm = error_norm
@@ -146,6 +174,7 @@ class TrackingError(LKMError):
         configurations: (step, n) configurations of the rows tracked so far, loop order.
         last_configuration: The furthest closed configuration reached (on the
             way from row step - 1 towards row step), loop order.
+        links: For a stop at an interference, the two links that would touch.
     """
 
     def __init__(
@@ -155,6 +184,7 @@ class TrackingError(LKMError):
         smallest_singular_value: float,
         configurations: object,
         last_configuration: object,
+        links: tuple[str, str] | None = None,
     ) -> None:
         super().__init__(
             f"tracking stopped before path row {step}: {reason}; the furthest configuration "
@@ -167,6 +197,7 @@ class TrackingError(LKMError):
         self.smallest_singular_value = smallest_singular_value
         self.configurations = configurations
         self.last_configuration = last_configuration
+        self.links = links
 
 
 class ViewerError(LKMError):

@@ -23,7 +23,14 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ActiveSetError, InputError, KnotGeometryError, LKMError, URDFError
+from .errors import (
+    ActiveSetError,
+    InputError,
+    InterferenceError,
+    KnotGeometryError,
+    LKMError,
+    URDFError,
+)
 from .lattice import GEOMETRY_TOLERANCE, LatticeKnot
 from .screws import swap_halves
 from .urdf import (
@@ -37,6 +44,7 @@ from .urdf import (
 
 if TYPE_CHECKING:
     from .closure import ClosureProblem, SingularityReport
+    from .interference import Clearance, InterferenceModel
     from .screws import Twist
     from .velocity import Mobility
 
@@ -99,6 +107,7 @@ class KnotManipulator:
     active_columns: NDArray[np.intp]
     passive_columns: NDArray[np.intp]
     _closure_problem: ClosureProblem | None
+    interference: InterferenceModel
 
     def __init__(
         self,
@@ -322,6 +331,14 @@ class KnotManipulator:
                 f"the closure weld does not close at home (normalised error {home_error:.3g} > "
                 f"{CLOSURE_TOLERANCE:g}): its two frames are not the same placement"
             )
+        from .interference import InterferenceModel
+
+        self.interference = InterferenceModel(self)
+        home = self.clearance()
+        if home.touching:
+            raise InterferenceError(
+                home.names, home.distance, self.link_radius, self.link_radius + 0.5 * home.distance
+            )
 
     # ------------------------------------------------------------------ properties
 
@@ -489,6 +506,22 @@ class KnotManipulator:
         """Whether q satisfies the loop closure to :data:`CLOSURE_TOLERANCE`."""
         return self.closure_error_norm(q) <= CLOSURE_TOLERANCE
 
+    def clearance(self, q: ArrayLike | None = None) -> Clearance:
+        """Smallest distance between non-adjacent stick capsules, and the pair.
+
+        See :mod:`lkm_pin.interference`.
+        """
+        from .interference import compute_clearance
+
+        return compute_clearance(self, q)
+
+    def limit_violations(self, q: ArrayLike) -> list[str]:
+        """Joints of q (loop order) outside their limits, as "D=1.2 not in [-0.5, 1]"."""
+        angles = self.check_configuration(q)
+        low, high = self._limits[:, 0], self._limits[:, 1]
+        bad = np.flatnonzero((angles < low) | (angles > high))
+        return [f"{self.labels[i]}={angles[i]:.6g} not in [{low[i]:g}, {high[i]:g}]" for i in bad]
+
     def end_effector_placement(self, q: ArrayLike | None = None) -> pin.SE3:
         """Placement oMe of the end-effector link frame in the fixed frame."""
         self.update_kinematics(q)
@@ -554,7 +587,7 @@ class KnotManipulator:
         return solve(self, active_angles, q_guess).q
 
     def assembly_modes(
-        self, active_angles: ArrayLike, starts: int = 256, seed: int = 0
+        self, active_angles: ArrayLike, starts: int = 256, seed: int = 0, within_limits: bool = True
     ) -> list[NDArray[np.float64]]:
         """Distinct closed configurations for these active angles.
 
@@ -562,10 +595,14 @@ class KnotManipulator:
         """
         from .closure import assembly_modes
 
-        return [mode.q for mode in assembly_modes(self, active_angles, starts, seed)]
+        modes = assembly_modes(self, active_angles, starts, seed, within_limits)
+        return [mode.q for mode in modes]
 
     def track(
-        self, active_path: ArrayLike, q_start: ArrayLike | None = None
+        self,
+        active_path: ArrayLike,
+        q_start: ArrayLike | None = None,
+        check_interference: bool = True,
     ) -> NDArray[np.float64]:
         """(T, n) configurations along a path of active angles.
 
@@ -573,7 +610,7 @@ class KnotManipulator:
         """
         from .closure import track
 
-        return track(self, active_path, q_start)
+        return track(self, active_path, q_start, check_interference=check_interference)
 
     def singularity(self, q: ArrayLike | None = None) -> SingularityReport:
         """Singular values of J_p and of the loop Jacobian at q.

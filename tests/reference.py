@@ -98,3 +98,32 @@ def poe_reference(knot: lkm_pin.LatticeKnot, q: np.ndarray, cut: int):
     c1Mc2 = M.inverse() * ghost.inverse() * real * M
     err = pin.log6(c1Mc2).vector
     return np.concatenate([err[3:], err[:3]]), columns
+
+
+def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> float:
+    """Distance between segments p1q1 and p2q2 (Ericson, Real-Time Collision Detection 5.1.9)."""
+    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    denom = a * e - b * b
+    s = np.clip((b * f - c * e) / denom, 0.0, 1.0) if denom > 1e-12 * a * e else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, np.clip(-c / a, 0.0, 1.0)
+    elif t > 1.0:
+        t, s = 1.0, np.clip((b - c) / a, 0.0, 1.0)
+    return float(np.linalg.norm(p1 + s * d1 - (p2 + t * d2)))
+
+
+def stick_distances(robot, q: np.ndarray) -> dict[tuple[int, int], float]:
+    """Axis distances of all non-adjacent link pairs at q, from the joint positions."""
+    positions = robot.joint_positions(q)
+    n = robot.n
+    ends = {k: (positions[(k - 1) % n], positions[k]) for k in range(n)}
+    out = {}
+    for i in range(n):
+        for j in range(i + 1, n):
+            if (i - j) % n in (1, n - 1):
+                continue
+            out[(i, j)] = segment_distance(*ends[i], *ends[j])
+    return out

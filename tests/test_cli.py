@@ -116,8 +116,8 @@ def test_track_shows_progress_for_long_paths(tmp_path, capsys):
     assert f"{PROGRESS_ROWS - 1}/{PROGRESS_ROWS - 1}" in err and "#" in err
 
 
-def test_track_into_a_singularity_exits_3_with_the_rows_so_far(capsys):
-    """A path that runs into a singularity exits 3, reports why, and keeps the rows tracked."""
+def test_track_into_a_collision_exits_3_with_the_rows_so_far(capsys):
+    """A path on which two links would collide exits 3, says which, and keeps the rows."""
     argv = [
         "track",
         "--path",
@@ -134,8 +134,8 @@ def test_track_into_a_singularity_exits_3_with_the_rows_so_far(capsys):
     ]
     assert main(argv) == 3
     captured = capsys.readouterr()
-    assert "singular" in captured.err
-    assert 30 < len(captured.out.splitlines()) - 1 < 50
+    assert "links KL and GH would touch" in captured.err
+    assert 20 < len(captured.out.splitlines()) - 1 < 50
 
 
 def test_bad_path_name_exits_2(capsys):

@@ -138,7 +138,8 @@ def test_track_stops_before_the_singularity(paper_robot):
     """Driven into a singularity, tracking stops with the row, sigma and the path so far."""
     path = np.linspace(0.0, 1.0, 401)[:, None] * TOWARD_SINGULARITY
     with pytest.raises(TrackingError) as info:
-        paper_robot.track(path)
+        # Links KL and GH collide first on this path (test_interference); look past that.
+        paper_robot.track(path, check_interference=False)
     error = info.value
     assert 0.8 * 400 < error.step < 0.95 * 400
     assert "singular" in error.reason
