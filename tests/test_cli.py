@@ -134,7 +134,7 @@ def test_track_into_a_collision_exits_3_with_the_rows_so_far(capsys):
     ]
     assert main(argv) == 3
     captured = capsys.readouterr()
-    assert "links KL and GH would touch" in captured.err
+    assert "links GH and KL would touch" in captured.err
     assert 20 < len(captured.out.splitlines()) - 1 < 50
 
 

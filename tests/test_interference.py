@@ -58,7 +58,7 @@ def test_tracking_stops_before_links_touch(paper_robot):
     with pytest.raises(TrackingError) as info:
         paper_robot.track(path)
     stop = info.value
-    assert stop.reason.startswith("interference") and stop.links == ("KL", "GH")
+    assert stop.reason.startswith("interference") and stop.links == ("GH", "KL")
     r = paper_robot.link_radius
     last = stick_distances(paper_robot, stop.last_configuration)
     closest = min(last, key=last.get)
