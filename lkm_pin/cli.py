@@ -33,6 +33,7 @@ from .errors import InputError, LKMError, TrackingError
 from .lattice import trefoil
 from .manipulator import KnotManipulator, load_urdf
 from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
+from .progress import ProgressBar
 from .velocity import admissible_active_sets
 
 if TYPE_CHECKING:
@@ -236,21 +237,6 @@ def _is_number(text: str) -> bool:
     return True
 
 
-class _ProgressBar:
-    """A one-line progress bar on stderr."""
-
-    def __init__(self, label: str, width: int = 40) -> None:
-        self.label, self.width, self.shown = label, width, -1
-
-    def __call__(self, done: int, total: int) -> None:
-        filled = self.width * done // max(total, 1)
-        if filled != self.shown or done == total:
-            self.shown = filled
-            bar = "#" * filled + "." * (self.width - filled)
-            end = "\n" if done == total else ""
-            print(f"\r{self.label} [{bar}] {done}/{total}", end=end, file=sys.stderr, flush=True)
-
-
 #: Paths at least this long get a progress bar (unless --no-progress).
 PROGRESS_ROWS = 500
 
@@ -259,7 +245,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     """Track a path of active angles and write the configurations as CSV or JSON."""
     robot = _robot_from_args(args)
     path = _read_path(robot, args.path, args.rows, args.to)
-    progress = None if args.no_progress or len(path) < PROGRESS_ROWS else _ProgressBar("tracking")
+    progress = None if args.no_progress or len(path) < PROGRESS_ROWS else ProgressBar("tracking")
     try:
         configurations = track(robot, path, progress=progress)
         status = 0

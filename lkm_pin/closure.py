@@ -56,6 +56,18 @@ CORRECTOR_ITERATIONS = 8
 #: each required to shrink the error by CHORD_CONTRACTION.
 CHORD_ITERATIONS = 4
 CHORD_CONTRACTION = 0.25
+#: Largest turn of any joint in one tracking step [rad]; longer steps are halved, so that
+#: fast passive swings near singular configurations are followed closely.
+MAX_JOINT_STEP = 0.1
+#: Factor on the first-order bound of how far links approach in one step (the motion
+#: between two tracked configurations is not exactly straight in joint space).
+REACH_SAFETY = 1.5
+#: A step whose predicted motion could use more than this share of the clearance is
+#: refused before it is corrected (the corrected motion is checked against all of it).
+PREDICTED_SHARE = 0.8
+#: Tracking towards a contact stops once the clearance is below this times the longest
+#: stick (it would otherwise creep towards contact in ever smaller steps).
+CLEARANCE_MARGIN = 1e-3
 #: How many times a tracking step may be halved before tracking gives up.
 MAX_HALVINGS = 12
 #: Tracking stops when sigma_min / sigma_max of the normalised J_p falls below this.
@@ -468,7 +480,14 @@ class _Tracker:
         self.low, self.high = robot.joint_limits[:, 0], robot.joint_limits[:, 1]
         self.check_interference = check_interference
         self.blocking_links: tuple[str, str] | None = None
+        # Link j moves relative to link i only through the joints on a path between
+        # them, each turning dq_k about an axis no further than the polygon's diameter
+        # from any of its points: their distance changes by at most diameter sum |dq|.
+        self.reach = REACH_SAFETY * _diameter(robot.joint_positions(angles))
+        self.margin = CLEARANCE_MARGIN * robot.knot.scale
         problem.evaluate(q_pin)
+        if check_interference:
+            self.clearance = robot.interference.clearance_here(problem.model, problem.data)
         self._refresh()
         self._set_reference(problem.paper_passive(self.J[:, problem.passive_v]))
         self.det_sign = float(np.sign(self.lu.determinant()))
@@ -506,6 +525,8 @@ class _Tracker:
                 continue
             if outcome.startswith("singular"):
                 return outcome
+            if outcome.startswith("interference") and self.clearance.distance < self.margin:
+                return outcome  # as close to contact as tracking goes
             piece /= 2.0
             if piece < 0.5**MAX_HALVINGS:
                 return outcome
@@ -515,6 +536,15 @@ class _Tracker:
         passive = problem.passive
         d_active = goal - self.angles[problem.active]
         predicted = -self.lu.solve(self.Ja @ d_active)
+        if self.check_interference:  # cheap early refusal, before any corrector work
+            predicted_motion = float(np.abs(predicted).sum() + np.abs(d_active).sum())
+            if self.reach * predicted_motion >= PREDICTED_SHARE * self.clearance.distance:
+                near = self.clearance
+                self.blocking_links = near.names
+                return (
+                    f"interference: links {near.names[0]} and {near.names[1]} would touch "
+                    f"(capsule distance {near.distance:.3g})"
+                )
         q_pin = problem.integrate(self.q_pin, predicted, d_active)
         werr, raw, merit = problem.evaluate(q_pin)
         moved = predicted.copy()
@@ -545,9 +575,22 @@ class _Tracker:
                 f"limits: joint {robot.labels[i]} would leave [{self.low[i]:g}, "
                 f"{self.high[i]:g}] (at {angles[i]:.6g})"
             )
-        if self.check_interference:  # the data hold the corrected configuration's kinematics
+        motion = np.abs(angles - self.angles)
+        if float(motion.max()) > MAX_JOINT_STEP:
+            return f"a joint would turn {float(motion.max()):.3g} rad in one step"
+        if self.check_interference:
+            # A step that could close the current clearance (see __init__) is refused,
+            # and so halved.
+            near = self.clearance
+            if self.reach * float(motion.sum()) >= near.distance:
+                self.blocking_links = near.names
+                return (
+                    f"interference: links {near.names[0]} and {near.names[1]} would touch "
+                    f"(capsule distance {near.distance:.3g})"
+                )
+            # The data hold the corrected configuration's kinematics.
             clearance = robot.interference.clearance_here(problem.model, problem.data)
-            if clearance.touching:
+            if clearance.touching:  # not reached while the bound above holds
                 self.blocking_links = clearance.names
                 return (
                     f"interference: links {clearance.names[0]} and {clearance.names[1]} "
@@ -575,6 +618,8 @@ class _Tracker:
             self._set_reference(jp)
         self.q_pin, self.angles = q_pin, angles
         self.J, self.Ja, self.lu = J, J[:, problem.active_v], lu
+        if self.check_interference:
+            self.clearance = clearance
         return ""
 
 
@@ -659,6 +704,12 @@ def track(
         if progress is not None:
             progress(t, len(path) - 1)
     return out
+
+
+def _diameter(points: NDArray[np.float64]) -> float:
+    """Largest distance between two of the points."""
+    differences = points[:, None, :] - points[None, :, :]
+    return float(np.sqrt((differences**2).sum(axis=2)).max())
 
 
 def _check_path(robot: KnotManipulator, active_path: ArrayLike) -> NDArray[np.float64]:

@@ -82,7 +82,8 @@ class KnotManipulator:
             the trefoil, which splits the loop into two equal branches).
         joint_limits: None (all unlimited), one (lower, upper) pair for every
             joint, a mapping label -> (lower, upper), or an (n, 2) array [rad].
-        link_radius: Stick radius [length]; default 5 % of the shortest stick.
+        link_radius: Stick radius [length]; default 5 % of the shortest stick, or half
+            the largest radius at which home is interference-free if that is smaller.
         joint_radius: Joint sphere radius [length]; default twice the stick radius.
         density: Stick density for the inertias [mass/length^3].
 
@@ -164,18 +165,28 @@ class KnotManipulator:
             active_indices: tuple[int, ...] = ()
         else:
             active_indices = parse_active(knot, active)
-        text = build_urdf(
-            knot,
-            cut=cut_index,
-            fixed_link=fixed,
-            end_effector_link=ee,
-            active=active_indices or _nearest_joints(n, fixed),
-            joint_limits=limits,
-            link_radius=float(radius),
-            joint_radius=float(sphere),
-            density=float(density),
-        )
-        self._load(text)
+
+        def emit(radius: float, sphere: float) -> str:
+            return build_urdf(
+                knot,
+                cut=cut_index,
+                fixed_link=fixed,
+                end_effector_link=ee,
+                active=active_indices or _nearest_joints(n, fixed),
+                joint_limits=limits,
+                link_radius=float(radius),
+                joint_radius=float(sphere),
+                density=float(density),
+            )
+
+        try:
+            self._load(emit(radius, sphere))
+        except InterferenceError as exc:
+            if link_radius is not None:
+                raise
+            # The default radius does not fit this knot: take half of the largest that does.
+            radius = 0.5 * exc.largest_radius
+            self._load(emit(radius, 2.0 * radius if joint_radius is None else sphere))
         if not np.allclose(
             self.knot.vertices, knot.vertices, rtol=0.0, atol=GEOMETRY_TOLERANCE * knot.scale
         ):
@@ -622,6 +633,28 @@ class KnotManipulator:
         return compute_singularity(self, q)
 
     # ------------------------------------------------------------------ URDF
+
+    def replace(self, **options: object) -> KnotManipulator:
+        """The same knot as a new manipulator with some options changed.
+
+        Accepts the keyword arguments of the constructor (active, fixed_link,
+        end_effector_link, cut, joint_limits, link_radius, joint_radius, density).
+        """
+        current: dict[str, object] = {
+            "active": self.active,
+            "fixed_link": self._fixed_link,
+            "end_effector_link": self._end_effector_link,
+            "cut": self.cut,
+            "joint_limits": self._limits,
+            "link_radius": self._spec.link_radius,
+            "joint_radius": self._spec.joint_radius,
+            "density": self._spec.density,
+        }
+        unknown = set(options) - set(current)
+        if unknown:
+            raise InputError("options", sorted(unknown), f"some of {sorted(current)}")
+        current.update(options)
+        return KnotManipulator(self.knot, **current)  # type: ignore[arg-type]
 
     def to_urdf(self, cut: JointSpec | None = None) -> str:
         """The URDF text; with ``cut``, the same manipulator cut at another joint."""

@@ -63,7 +63,8 @@ def test_tracking_stops_before_links_touch(paper_robot):
     last = stick_distances(paper_robot, stop.last_configuration)
     closest = min(last, key=last.get)
     assert {paper_robot.knot.link_name(k) for k in closest} == {"KL", "GH"}
-    assert 0.0 < last[closest] - 2 * r < 1e-2  # stopped just before contact
+    margin = closure.CLEARANCE_MARGIN * paper_robot.knot.scale
+    assert 0.0 < last[closest] - 2 * r < 2 * margin  # stopped just before contact
     for q in stop.configurations[::10]:
         assert min(stick_distances(paper_robot, q).values()) > 2 * r
 

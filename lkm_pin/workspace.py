@@ -1,0 +1,332 @@
+"""The end-effector workspace, by sampling the active joints.
+
+:func:`sample` draws n active inputs uniformly within +-active_range of home,
+and for each one tracks the straight line of active angles from home to it
+(:func:`lkm_pin.closure.track`, steps of at most :data:`STEP` rad). A sample is
+kept when the whole line is tracked: the configuration it ends at is closed,
+on the home branch (continuation never jumps branches), interference-free
+all along (so the knot type is that of home) and within the joint limits. A
+sample is rejected, and the reason counted, when tracking stops before a
+singularity, an interference, a joint limit, or when the corrector fails.
+
+The samples are drawn from the seed before any work is shared out, and the
+results are put back in sample order, so the same seed gives the same result
+whatever the executor. Work goes to any ``concurrent.futures.Executor`` as
+chunks; each worker rebuilds the manipulator from its URDF text.
+
+Needs scipy (convex hull); the plot needs matplotlib: ``pip install lkm-pin[workspace]``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError, LKMError, TrackingError
+from .progress import ProgressBar
+
+if TYPE_CHECKING:
+    from .manipulator import KnotManipulator, LimitSpec
+
+#: Largest step of active angles between tracked rows on the way to a sample [rad].
+STEP = 0.05
+#: Samples per chunk of work sent to an executor.
+CHUNK = 64
+#: Runs with at least this many samples show a progress bar (unless progress=False).
+PROGRESS_SAMPLES = 1000
+#: Rejection reasons, in the order the summary lists them.
+REASONS = ("singularity", "interference", "joint limit", "no convergence")
+
+
+@dataclass(frozen=True)
+class WorkspaceSummary:
+    """Figures of a sampled workspace.
+
+    Attributes:
+        samples: Active inputs drawn.
+        kept: Samples reached from home on one branch, interference-free, within limits.
+        rejected: Count of rejected samples per reason.
+        position_min: Smallest end-effector position per axis [length].
+        position_max: Largest end-effector position per axis [length].
+        max_rotation: Largest rotation of the end-effector from its home orientation [rad].
+        hull_volume: Volume of the convex hull of the kept positions [length^3]
+            (0 if fewer than 4 points or all in a plane).
+        active_range: Half-width of the sampled box of active angles [rad].
+        link_radius: Stick radius of the interference model [length].
+        interference_checked: Whether interference was checked.
+    """
+
+    samples: int
+    kept: int
+    rejected: dict[str, int]
+    position_min: NDArray[np.float64]
+    position_max: NDArray[np.float64]
+    max_rotation: float
+    hull_volume: float
+    active_range: NDArray[np.float64]
+    link_radius: float
+    interference_checked: bool
+
+    @property
+    def rejected_fraction(self) -> float:
+        """Fraction of the samples rejected."""
+        return 1.0 - self.kept / self.samples if self.samples else 0.0
+
+    @property
+    def position_range(self) -> NDArray[np.float64]:
+        """Extent of the positions per axis [length]."""
+        return self.position_max - self.position_min
+
+    def __str__(self) -> str:
+        lines = [
+            f"{self.samples} samples of the active angles within +-"
+            + ", ".join(f"{r:g}" for r in np.unique(self.active_range))
+            + f" rad of home; kept {self.kept} ({100 * (1 - self.rejected_fraction):.1f} %)",
+            "rejected: " + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v)
+            if any(self.rejected.values())
+            else "rejected: none",
+            f"stick radius {self.link_radius:g}, interference "
+            + ("checked" if self.interference_checked else "not checked"),
+        ]
+        if self.kept:
+            for axis, lo, hi in zip("xyz", self.position_min, self.position_max, strict=True):
+                lines.append(f"end-effector {axis}: {lo:.6g} .. {hi:.6g} (range {hi - lo:.6g})")
+            lines.append(
+                f"largest rotation from home: {self.max_rotation:.6g} rad "
+                f"({math.degrees(self.max_rotation):.4g} deg)"
+            )
+            lines.append(f"convex hull volume of the positions: {self.hull_volume:.6g}")
+        return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class WorkspaceResult:
+    """Kept samples and their summary.
+
+    Attributes:
+        poses: (k, 4, 4) end-effector placements oMe (homogeneous) [length].
+        positions: (k, 3) end-effector positions [length].
+        configurations: (k, n) closed configurations, loop order [rad].
+        active: (k, n - 6) active inputs of the kept samples [rad].
+        reasons: Per drawn sample, "" if kept or the rejection reason.
+        summary: The figures.
+    """
+
+    poses: NDArray[np.float64]
+    positions: NDArray[np.float64]
+    configurations: NDArray[np.float64]
+    active: NDArray[np.float64]
+    reasons: tuple[str, ...]
+    summary: WorkspaceSummary = field(repr=False)
+
+
+def _classify(error: TrackingError) -> str:
+    reason = error.reason
+    if reason.startswith("singular"):
+        return "singularity"
+    if reason.startswith("interference"):
+        return "interference"
+    if reason.startswith("limits"):
+        return "joint limit"
+    return "no convergence"
+
+
+_ROBOTS: dict[str, KnotManipulator] = {}
+
+
+def _robot_from(urdf: str) -> KnotManipulator:
+    from .manipulator import KnotManipulator
+
+    robot = _ROBOTS.get(urdf)
+    if robot is None:
+        robot = KnotManipulator.from_urdf(urdf)
+        _ROBOTS.clear()
+        _ROBOTS[urdf] = robot
+    return robot
+
+
+def _work(
+    urdf: str, samples: NDArray[np.float64], check_interference: bool
+) -> list[tuple[str, NDArray[np.float64] | None]]:
+    """Track home -> each sample; ("" , q) if reached, (reason, None) if not."""
+    robot = _robot_from(urdf)
+    out: list[tuple[str, NDArray[np.float64] | None]] = []
+    for target in samples:
+        rows = max(2, math.ceil(float(np.abs(target).max()) / STEP) + 1)
+        path = np.linspace(0.0, 1.0, rows)[:, None] * target[None, :]
+        try:
+            configurations = robot.track(path, check_interference=check_interference)
+        except TrackingError as error:
+            out.append((_classify(error), None))
+            continue
+        out.append(("", configurations[-1]))
+    return out
+
+
+def sample(
+    robot: KnotManipulator,
+    n: int,
+    active_range: float | ArrayLike,
+    limits: LimitSpec = None,
+    seed: int = 0,
+    executor: Executor | None = None,
+    check_interference: bool = True,
+    progress: bool | Callable[[int, int], None] | None = None,
+) -> WorkspaceResult:
+    """Sample the workspace of the end-effector (see the module docstring).
+
+    Args:
+        robot: The manipulator.
+        n: Number of active inputs to draw.
+        active_range: Half-width [rad] of the box of active angles around home,
+            one value or one per active joint.
+        limits: Joint limits to honour instead of the robot's (any form
+            :class:`~lkm_pin.KnotManipulator` accepts); None keeps the robot's.
+        seed: Seed of the draw.
+        executor: Where to run the chunks (default: in this process).
+        check_interference: Reject samples whose path makes two links touch.
+        progress: True or False to force a progress bar on stderr, a callback
+            progress(done, total), or None for a bar from 1000 samples.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise InputError("n", n, "a positive number of samples")
+    count = len(robot.active_indices)
+    half = np.broadcast_to(np.asarray(active_range, dtype=float), (count,)).copy()
+    if not (np.isfinite(half).all() and (half > 0).all()):
+        raise InputError("active_range", active_range, "positive finite half-widths [rad]")
+    if limits is not None:
+        robot = robot.replace(joint_limits=limits)
+    rng = np.random.default_rng(seed)
+    targets = rng.uniform(-1.0, 1.0, (n, count)) * half
+    chunks = [targets[i : i + CHUNK] for i in range(0, n, CHUNK)]
+    report = _progress_callback(progress, n)
+    results: list[tuple[str, NDArray[np.float64] | None]] = []
+    if executor is None:
+        for chunk in chunks:
+            results += _work(robot.urdf, chunk, check_interference)
+            if report:
+                report(len(results), n)
+    else:
+        futures = [
+            executor.submit(_work, robot.urdf, chunk, check_interference) for chunk in chunks
+        ]
+        for future in futures:  # in submission order: deterministic
+            results += future.result()
+            if report:
+                report(len(results), n)
+    return _collect(robot, targets, results, half, check_interference)
+
+
+def _progress_callback(
+    progress: bool | Callable[[int, int], None] | None, n: int
+) -> Callable[[int, int], None] | None:
+    if callable(progress):
+        return progress
+    if progress or (progress is None and n >= PROGRESS_SAMPLES):
+        return ProgressBar("sampling")
+    return None
+
+
+def _collect(
+    robot: KnotManipulator,
+    targets: NDArray[np.float64],
+    results: Sequence[tuple[str, NDArray[np.float64] | None]],
+    half: NDArray[np.float64],
+    check_interference: bool,
+) -> WorkspaceResult:
+    kept = [i for i, (reason, _) in enumerate(results) if not reason]
+    configurations = np.array([results[i][1] for i in kept]).reshape(len(kept), robot.n)
+    poses = np.array([robot.end_effector_placement(q).homogeneous for q in configurations])
+    poses = poses.reshape(len(kept), 4, 4)
+    positions = poses[:, :3, 3]
+    home = robot.end_effector_placement().rotation
+    rotations = [float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in poses]
+    counts = Counter(reason for reason, _ in results if reason)
+    summary = WorkspaceSummary(
+        samples=len(results),
+        kept=len(kept),
+        rejected={reason: counts.get(reason, 0) for reason in REASONS},
+        position_min=positions.min(axis=0) if len(kept) else np.full(3, np.nan),
+        position_max=positions.max(axis=0) if len(kept) else np.full(3, np.nan),
+        max_rotation=max(rotations, default=0.0),
+        hull_volume=_hull_volume(positions),
+        active_range=half,
+        link_radius=robot.link_radius,
+        interference_checked=check_interference,
+    )
+    return WorkspaceResult(
+        poses,
+        positions,
+        configurations,
+        targets[kept],
+        tuple(reason for reason, _ in results),
+        summary,
+    )
+
+
+def _hull_volume(points: NDArray[np.float64]) -> float:
+    if len(points) < 4:
+        return 0.0
+    try:
+        from scipy.spatial import ConvexHull, QhullError
+    except ImportError as exc:  # pragma: no cover - scipy is in the workspace extra
+        raise LKMError("workspace summaries need scipy: pip install lkm-pin[workspace]") from exc
+    try:
+        return float(ConvexHull(points).volume)
+    except QhullError:  # all points in a plane or a line
+        return 0.0
+
+
+def rotation_angles(result: WorkspaceResult, robot: KnotManipulator) -> NDArray[np.float64]:
+    """Rotation of each kept end-effector pose from its home orientation [rad]."""
+    home = robot.end_effector_placement().rotation
+    return np.array([float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in result.poses])
+
+
+def plot(result: WorkspaceResult, robot: KnotManipulator, output: str | Path) -> Path:
+    """Write a PNG: the position cloud's three projections and the rotation-angle histogram."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:
+        raise LKMError(
+            "the workspace plot needs matplotlib: pip install lkm-pin[workspace]"
+        ) from exc
+    positions = result.positions
+    figure, axes = plt.subplots(2, 2, figsize=(10, 9))
+    home = robot.end_effector_placement().translation
+    for ax, (i, j) in zip(axes.flat[:3], [(0, 1), (0, 2), (1, 2)], strict=True):
+        ax.scatter(positions[:, i], positions[:, j], s=3, alpha=0.5, color="tab:blue")
+        ax.scatter([home[i]], [home[j]], marker="x", color="tab:red", label="home")
+        ax.set_xlabel("xyz"[i] + " [units]")
+        ax.set_ylabel("xyz"[j] + " [units]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_title(f"end-effector positions, {'xyz'[i]}{'xyz'[j]} projection")
+        ax.legend(loc="best")
+    angles = np.degrees(rotation_angles(result, robot))
+    axes.flat[3].hist(angles, bins=40, color="tab:blue")
+    axes.flat[3].set_xlabel("rotation from home [deg]")
+    axes.flat[3].set_ylabel("samples")
+    axes.flat[3].set_title("end-effector rotation")
+    s = result.summary
+    figure.suptitle(
+        f"{robot.knot.name or 'lattice knot'}: {s.kept} of {s.samples} samples kept "
+        f"(active range +-{float(s.active_range.max()):g} rad, stick radius "
+        f"{s.link_radius:g}); hull volume {s.hull_volume:.4g}"
+    )
+    figure.tight_layout()
+    target = Path(output)
+    figure.savefig(target, dpi=110)
+    plt.close(figure)
+    return target
