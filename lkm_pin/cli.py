@@ -11,6 +11,7 @@ Subcommands:
 * ``lkm singular``: singular values, determinant and condition of J_p.
 * ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
 * ``lkm snapshot FILE.png``: render that scene with headless Chromium.
+* ``lkm workspace``: sample the end-effector workspace, print its summary, plot it.
 """
 
 from __future__ import annotations
@@ -347,6 +348,46 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_workspace(args: argparse.Namespace) -> int:
+    """Sample the end-effector workspace, print the summary, write the plot."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from . import workspace
+
+    robot = _robot_from_args(args)
+    limits = None if args.limit is None else (-args.limit, args.limit)
+    progress = False if args.no_progress else None
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as pool:
+            result = workspace.sample(
+                robot,
+                args.samples,
+                args.range,
+                limits,
+                args.seed,
+                pool,
+                not args.no_interference,
+                progress,
+            )
+    else:
+        result = workspace.sample(
+            robot,
+            args.samples,
+            args.range,
+            limits,
+            args.seed,
+            None,
+            not args.no_interference,
+            progress,
+        )
+    limit_text = "none" if args.limit is None else f"+-{args.limit:g} rad on every joint"
+    print(f"{robot.knot.name or 'lattice knot'}, active {robot.active}; joint limits {limit_text}")
+    print(result.summary)
+    if args.plot:
+        print(f"wrote {workspace.plot(result, robot, args.plot)}")
+    return 0
+
+
 def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zmq-url", default=None, help="use a running meshcat-server")
     parser.add_argument("--host", default="127.0.0.1", help="address the server listens on")
@@ -438,6 +479,21 @@ def build_parser() -> argparse.ArgumentParser:
     _add_knot_options(snap)
     _add_viewer_options(snap)
     snap.set_defaults(func=cmd_snapshot)
+
+    ws = sub.add_parser("workspace", help="sample the end-effector workspace")
+    ws.add_argument("--samples", type=int, default=1000, help="active inputs to draw")
+    ws.add_argument("--range", type=float, default=0.3, help="half-width of the active box [rad]")
+    ws.add_argument(
+        "--limit", type=float, default=None, help="joint limits +-LIMIT [rad], all joints"
+    )
+    ws.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
+    ws.add_argument("--seed", type=int, default=0)
+    ws.add_argument("--workers", type=int, default=1, help="processes (a process pool if > 1)")
+    ws.add_argument("--plot", default=None, help="write the plot (PNG) here")
+    ws.add_argument("--no-interference", action="store_true", help="do not check link interference")
+    ws.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_knot_options(ws)
+    ws.set_defaults(func=cmd_workspace)
 
     info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
     _add_knot_options(info)

@@ -483,7 +483,7 @@ class Viewer:
         """Draw a cloud of points given in the fixed frame [length] (for example a workspace)."""
         cloud = np.asarray(points, dtype=float)
         if cloud.ndim != 2 or cloud.shape[1] != 3:
-            raise InputError("points", getattr(cloud, "shape", points), "an (k, 3) array")
+            raise InputError("points", getattr(cloud, "shape", points), "a (k, 3) array of points")
         colours = np.tile(
             np.array([((colour >> s) & 255) / 255 for s in (16, 8, 0)]), (len(cloud), 1)
         )

@@ -20,6 +20,7 @@ Needs scipy (convex hull); the plot needs matplotlib: ``pip install lkm-pin[work
 from __future__ import annotations
 
 import math
+import threading
 from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
@@ -140,18 +141,18 @@ def _classify(error: TrackingError) -> str:
     return "no convergence"
 
 
-_ROBOTS: dict[str, KnotManipulator] = {}
+# One manipulator per worker thread (Pinocchio data must not be shared between threads).
+_LOCAL = threading.local()
 
 
 def _robot_from(urdf: str) -> KnotManipulator:
     from .manipulator import KnotManipulator
 
-    robot = _ROBOTS.get(urdf)
-    if robot is None:
-        robot = KnotManipulator.from_urdf(urdf)
-        _ROBOTS.clear()
-        _ROBOTS[urdf] = robot
-    return robot
+    cached = getattr(_LOCAL, "robot", None)
+    if cached is None or cached[0] != urdf:
+        cached = (urdf, KnotManipulator.from_urdf(urdf))
+        _LOCAL.robot = cached
+    return cached[1]
 
 
 def _work(

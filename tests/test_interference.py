@@ -23,7 +23,7 @@ def test_pairs_are_all_non_adjacent_links(paper_robot):
 
 @pytest.mark.parametrize("radius", [1.0, 2.5, 10.0])
 def test_clearance_matches_segment_distances(paper_knot, rng, radius):
-    """coal's capsule distance is the axis distance minus 2 r, at home and at closed q."""
+    """The coal capsule distance is the axis distance minus 2 r, at home and at closed q."""
     robot = lkm_pin.KnotManipulator(paper_knot, link_radius=radius)
     configurations = [np.zeros(12)]
     while len(configurations) < 4:

@@ -213,3 +213,10 @@ def test_browser_shows_the_trefoil(tmp_path, paper_robot):
     moved = _red(second)
     assert (red ^ moved).sum() > 0.3 * red.sum()  # the red joints moved
     assert np.abs(first - second).sum() > 0
+
+
+def test_show_points_draws_a_cloud_and_checks_its_shape(viewer):
+    """A (k, 3) cloud is accepted (e.g. workspace positions); other shapes are refused."""
+    viewer.show_points(np.random.default_rng(0).normal(size=(50, 3)) * 20, name="cloud")
+    with pytest.raises(lkm_pin.InputError, match=r"\(k, 3\)"):
+        viewer.show_points(np.zeros((4, 2)))
