@@ -12,6 +12,7 @@ Subcommands:
 * ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
 * ``lkm snapshot FILE.png``: render that scene with headless Chromium.
 * ``lkm workspace``: sample the end-effector workspace, print its summary, plot it.
+* ``lkm knots``: the catalogue; ``lkm identify FILE``: the knot type of a polygon.
 """
 
 from __future__ import annotations
@@ -59,6 +60,15 @@ def _twist_text(values: np.ndarray) -> str:
 def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
     if getattr(args, "urdf_file", None):
         return load_urdf(args.urdf_file)
+    if getattr(args, "knot", None):
+        from . import catalog
+
+        return KnotManipulator(
+            catalog.get(args.knot),
+            active=args.active,
+            cut=args.cut,
+            link_radius=getattr(args, "link_radius", None),
+        )
     knot = trefoil(args.a, args.b, args.c)
     return KnotManipulator(
         knot, active=args.active, cut=args.cut, link_radius=getattr(args, "link_radius", None)
@@ -82,6 +92,7 @@ def _add_knot_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--urdf-file", default=None, help="load this URDF instead of building a trefoil"
     )
+    parser.add_argument("--knot", default=None, help="a catalogue knot instead (see lkm knots)")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -388,6 +399,59 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_knots(args: argparse.Namespace) -> int:
+    """List the catalogue: sticks, knot type, mobility."""
+    from . import catalog
+
+    print(f"{'name':<16}{'sticks':>7}  {'type':<16}{'mobility':>10}  source")
+    for name in catalog.names():
+        knot = catalog.get(name)
+        kind = knot.knot_type()
+        robot = KnotManipulator(knot)
+        grubler, instantaneous = robot.mobility()
+        label = (kind.name or "?") + (f" ({kind.chirality})" if kind.chirality else "")
+        print(
+            f"{name:<16}{knot.n:>7}  {label:<16}{grubler:>4} / {instantaneous:<3}  "
+            f"{catalog.description(name)}"
+        )
+    print("mobility: Grubler-Kutzbach n - 6 / instantaneous n - rank J at home")
+    return 0
+
+
+def _read_vertices(spec: str) -> np.ndarray:
+    path = Path(spec)
+    if not path.is_file():
+        raise InputError("FILE", spec, "an existing CSV or JSON file of vertices")
+    text = path.read_text()
+    try:
+        if path.suffix.lower() == ".json":
+            data = json.loads(text)
+            return np.asarray(data["vertices"] if isinstance(data, dict) else data, dtype=float)
+        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
+        if lines and not _is_number(lines[0].split(",")[0]):
+            lines = lines[1:]
+        return np.array([[float(x) for x in ln.split(",")] for ln in lines])
+    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
+        raise InputError("FILE", spec, f"rows of 3 numbers x, y, z ({exc})") from None
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """Identify the knot type of a lattice polygon given by its vertices."""
+    from .lattice import LatticeKnot
+
+    knot = LatticeKnot.from_vertices(_read_vertices(args.file), name=Path(args.file).stem)
+    kind = knot.knot_type()
+    print(f"{knot.n} sticks; {kind}")
+    print(
+        f"Fary-Milnor: total turning {kind.total_turning_angle / math.pi:g} pi "
+        + ("> 4 pi, as a non-trivial knot needs" if kind.fary_milnor else "<= 4 pi: an unknot")
+    )
+    if knot.n > 6:
+        grubler, instantaneous = KnotManipulator(knot).mobility()
+        print(f"as a manipulator: mobility {grubler} (Grubler-Kutzbach), {instantaneous} at home")
+    return 0
+
+
 def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zmq-url", default=None, help="use a running meshcat-server")
     parser.add_argument("--host", default="127.0.0.1", help="address the server listens on")
@@ -494,6 +558,13 @@ def build_parser() -> argparse.ArgumentParser:
     ws.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_knot_options(ws)
     ws.set_defaults(func=cmd_workspace)
+
+    knots = sub.add_parser("knots", help="the catalogue of lattice knots")
+    knots.set_defaults(func=cmd_knots)
+
+    identify = sub.add_parser("identify", help="knot type of a lattice polygon (CSV/JSON vertices)")
+    identify.add_argument("file", help="vertices in loop order, x,y,z per row (CSV) or JSON")
+    identify.set_defaults(func=cmd_identify)
 
     info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
     _add_knot_options(info)

@@ -26,11 +26,15 @@ import string
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ClosureConditionError, KnotGeometryError
+
+if TYPE_CHECKING:
+    from .knot_type import KnotType
 
 #: Relative tolerance (times the longest stick) for "on a lattice axis",
 #: "zero length" and "touching".
@@ -164,6 +168,117 @@ class LatticeKnot:
             )
         return cls(vertices=(pts - pts[0]) * scale + 0.0, labels=tuple(labels), name=name)
 
+    @classmethod
+    def from_directions(
+        cls,
+        directions: str | Sequence[str],
+        lengths: float | Sequence[float],
+        labels: Sequence[str] = (),
+        name: str = "",
+    ) -> LatticeKnot:
+        """Build a knot from one signed lattice axis per stick, starting at the origin.
+
+        Args:
+            directions: "+y -z +x ..." (or a sequence of such tokens), one per
+                stick in loop order; stick i runs from joint i to joint i + 1.
+            lengths: One length for every stick, or one per stick [length].
+            labels: Joint labels (default A, B, C, ...).
+            name: Free-form name.
+
+        Raises:
+            KnotGeometryError: For an unknown direction token, a length count that
+                does not match, or sticks that do not return to the origin; and
+                everything the constructor checks.
+        """
+        tokens = directions.split() if isinstance(directions, str) else list(directions)
+        unit = {
+            f"{sign}{axis}": (1.0 if sign == "+" else -1.0) * np.eye(3)[k]
+            for k, axis in enumerate(_AXIS_NAMES)
+            for sign in "+-"
+        }
+        steps = []
+        for i, token in enumerate(tokens):
+            if token not in unit:
+                raise KnotGeometryError(
+                    f"stick {i}: unknown direction {token!r}; use one of {sorted(unit)}",
+                    where=f"stick {i}",
+                    values=token,
+                )
+            steps.append(unit[token])
+        sizes = (
+            np.broadcast_to(np.asarray(lengths, dtype=float), (len(steps),))
+            if np.ndim(lengths) == 0
+            else np.asarray(lengths, dtype=float)
+        )
+        if sizes.shape != (len(steps),):
+            raise KnotGeometryError(
+                f"{len(steps)} directions but {sizes.size} lengths", values=np.shape(lengths)
+            )
+        sticks = np.array(steps).reshape(-1, 3) * sizes[:, None]
+        gap = sticks.sum(axis=0)
+        if len(sticks) and np.abs(gap).max() > GEOMETRY_TOLERANCE * max(float(sizes.max()), 1.0):
+            raise KnotGeometryError(
+                f"the sticks do not close: they end at {gap.tolist()}, not back at the origin",
+                where="closure",
+                values=gap.tolist(),
+            )
+        vertices = (
+            np.vstack([np.zeros(3), np.cumsum(sticks, axis=0)[:-1]])
+            if len(sticks)
+            else (np.zeros((0, 3)))
+        )
+        return cls(vertices=vertices + 0.0, labels=tuple(labels), name=name)
+
+    @classmethod
+    def from_grid(
+        cls, xs: Sequence[int], os: Sequence[int], scale: float = 1.0, name: str = ""
+    ) -> LatticeKnot:
+        """The lattice knot of a grid diagram: 4 sticks per row of the grid.
+
+        Row r of an n x n grid holds an X in column xs[r] and an O in column
+        os[r] (each a permutation, xs[r] != os[r]). In the plane, every row
+        joins its O to its X horizontally and every column its X to its O
+        vertically, vertical lines crossing over horizontal ones. In the
+        lattice the horizontal sticks lie at z = 0, the vertical ones at
+        z = 1, joined by unit sticks along z at every X and O.
+
+        Raises:
+            KnotGeometryError: If xs, os are not such permutations or the
+                diagram has more than one component.
+        """
+        n = len(xs)
+        if (
+            sorted(xs) != list(range(n))
+            or sorted(os) != list(range(n))
+            or any(x == o for x, o in zip(xs, os, strict=True))
+        ):
+            raise KnotGeometryError(
+                f"xs and os must be permutations of 0..{n - 1} with xs[r] != os[r], got "
+                f"{list(xs)} and {list(os)}",
+                values=(list(xs), list(os)),
+            )
+        row_of_o = {o: r for r, o in enumerate(os)}
+        points: list[tuple[float, float, float]] = []
+        row, visited = 0, 0
+        while True:
+            # Start at the O of this row, go along the row to its X, up, along the column.
+            o_col, x_col = os[row], xs[row]
+            points += [(o_col, row, 0), (x_col, row, 0), (x_col, row, 1)]
+            # The column x_col holds the O of the row whose os equals x_col.
+            next_row = row_of_o[x_col]
+            points.append((x_col, next_row, 1))
+            visited += 1
+            row = next_row
+            if row == 0:
+                break
+        if visited != n:
+            raise KnotGeometryError(
+                f"the grid diagram is a link: the component through row 0 visits {visited} of "
+                f"{n} rows",
+                values=(list(xs), list(os)),
+            )
+        return cls.from_vertices(points, scale=scale, name=name)
+
     # ------------------------------------------------------------------ derived geometry
 
     @property
@@ -216,6 +331,23 @@ class LatticeKnot:
     def total_turning_angle(self) -> float:
         """Sum of the exterior angles [rad] (Fary-Milnor: a non-trivial knot needs > 4 pi)."""
         return float(self.turning_angles.sum())
+
+    def knot_type(self, seed: int = 0) -> KnotType:
+        """Invariants and name of this knot; see :func:`lkm_pin.knot_type.identify`.
+
+        Needs the ``knots`` extra (spherogram).
+        """
+        from .knot_type import identify
+
+        return identify(self, seed)
+
+    def reversed(self) -> LatticeKnot:
+        """The same polygon traversed backwards (A kept first): same knot type."""
+        return LatticeKnot.from_vertices(np.roll(self.vertices[::-1], 1, axis=0), name=self.name)
+
+    def mirrored(self) -> LatticeKnot:
+        """The mirror image x -> -x: swaps the handedness of a chiral knot."""
+        return LatticeKnot.from_vertices(self.vertices * np.array([-1.0, 1.0, 1.0]), name=self.name)
 
     def index(self, label: str) -> int:
         """Loop index of the joint with this label."""

@@ -317,6 +317,9 @@ def default_active_set(robot: KnotManipulator) -> tuple[int, ...]:
     )
     if sigma[-1] > SINGULAR_TOLERANCE * sigma[0]:
         return nearest
+    loop_sigma = np.linalg.svd(normalise_lengths(jacobian, robot.knot.scale), compute_uv=False)
+    if loop_sigma[-1] <= SINGULAR_TOLERANCE * loop_sigma[0]:
+        return nearest  # rank J < 6 at home: no choice of actives has an invertible J_p
     first = admissible_active_sets_from_jacobian(robot, jacobian, limit=1)
     if not first:
         return nearest
