@@ -85,8 +85,11 @@ CATALOG: dict[str, tuple[Callable[[], LatticeKnot], str, str]] = {
     "trefoil_grid": (lambda: torus_knot(2, 3), "3_1", "T(2,3) from its grid diagram"),
     "torus_2_5": (lambda: torus_knot(2, 5), "5_1", "T(2,5) from its grid diagram"),
     "torus_3_4": (lambda: torus_knot(3, 4), "8_19", "T(3,4) from its grid diagram"),
-    "trefoil_48": (lambda: _renamed(grow(trefoil(), 48), "trefoil_48"), "3_1",
-                   "the paper's trefoil grown to 48 sticks by corner moves"),
+    "trefoil_48": (
+        lambda: _renamed(grow(trefoil(), 48), "trefoil_48"),
+        "3_1",
+        "the paper's trefoil grown to 48 sticks by corner moves",
+    ),
 }
 
 

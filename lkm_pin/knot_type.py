@@ -166,7 +166,7 @@ def planar_diagram(knot: LatticeKnot, rotation: NDArray[np.float64]) -> tuple[li
             zj = start[j, 2] + t * (end[j, 2] - start[j, 2])
             if abs(zi - zj) <= GENERIC_MARGIN * knot.scale:
                 raise ProjectionError(f"sticks {i} and {j} meet")
-            over_i = zi > zj
+            over_i = bool(zi > zj)
             c = len(crossing_data)
             direction_i, direction_j = d1 / np.linalg.norm(d1), d2 / np.linalg.norm(d2)
             over, under = (direction_i, direction_j) if over_i else (direction_j, direction_i)
@@ -182,9 +182,9 @@ def planar_diagram(knot: LatticeKnot, rotation: NDArray[np.float64]) -> tuple[li
     m = len(passages)
     incoming: dict[tuple[int, bool], int] = {}
     outgoing: dict[tuple[int, bool], int] = {}
-    for k, (_, c, over) in enumerate(passages):
-        incoming[(c, over)] = (k - 1) % m + 1  # edge k-1 -> k, labels 1..m
-        outgoing[(c, over)] = k + 1
+    for k, (_, crossing, is_over) in enumerate(passages):
+        incoming[(crossing, is_over)] = (k - 1) % m + 1  # edge k-1 -> k, labels 1..m
+        outgoing[(crossing, is_over)] = k + 1
     pd, writhe = [], 0
     for c, (d_over, d_under) in enumerate(crossing_data):
         sign = 1 if d_over[0] * d_under[1] - d_over[1] * d_under[0] > 0 else -1
@@ -235,7 +235,7 @@ def identify(knot: LatticeKnot, seed: int = 0, projections: int = PROJECTIONS) -
             generic projection is found in 100 tries.
     """
     rng = np.random.default_rng(seed)
-    results = []
+    results: list[tuple[tuple[tuple[int, ...], int, bool, int], int, int]] = []
     tries = 0
     while len(results) < projections:
         tries += 1

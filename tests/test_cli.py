@@ -214,3 +214,30 @@ def test_snapshot_writes_a_png(tmp_path, capsys):
     image = np.asarray(Image.open(out).convert("RGB"), dtype=int)
     red = (image[..., 0] > 150) & (image[..., 1] < 90) & (image[..., 2] < 90)
     assert image.shape == (480, 640, 3) and red.sum() > 50
+
+
+def test_knots_lists_the_catalogue(capsys):
+    """Lkm knots shows every entry with its sticks, type and mobility."""
+    assert main(["knots"]) == 0
+    out = capsys.readouterr().out
+    assert "figure_eight" in out and "4_1" in out and "8 / 8" in out
+    assert "3_1 (left)" in out and "3_1 (right)" in out
+
+
+def test_identify_reads_vertices(tmp_path, capsys):
+    """Lkm identify FILE.csv names the figure-eight and its mobility."""
+    from lkm_pin.catalog import FIGURE_EIGHT_POINTS
+
+    path = tmp_path / "f8.csv"
+    path.write_text("x,y,z\n" + "\n".join(",".join(map(str, p)) for p in FIGURE_EIGHT_POINTS))
+    assert main(["identify", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "4_1" in out and "mobility 8" in out
+
+
+def test_urdf_of_a_catalogue_knot(tmp_path):
+    """Lkm urdf --knot NAME writes a loadable URDF of that knot."""
+    path = tmp_path / "k.urdf"
+    assert main(["urdf", "--knot", "figure_eight", "-o", str(path)]) == 0
+    assert lkm_pin.load_urdf(path).n == 14
+    assert main(["urdf", "--knot", "nonesuch"]) == 2
