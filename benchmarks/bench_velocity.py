@@ -10,25 +10,12 @@ getConstraintJacobian). Each figure is the median over N timed calls.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
-from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+from timing import median_time
 
 import lkm_pin
-
-
-def median_time(fn: Callable[[], object], repeat: int) -> float:
-    for _ in range(min(100, repeat)):
-        fn()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -225,20 +225,24 @@ def _read_path(
     path = Path(spec)
     if not path.is_file():
         raise InputError("--path", spec, "'demo', 'line' or an existing CSV or JSON file")
+    return _read_table(
+        path, "active_path", "--path", f"rows of {len(robot.active_indices)} numbers"
+    )
+
+
+def _read_table(path: Path, key: str, option: str, expected: str) -> np.ndarray:
+    """Rows of numbers from CSV (optional header, # comments) or JSON (a list or {key: list})."""
     text = path.read_text()
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)
-            rows_data = data["active_path"] if isinstance(data, dict) else data
-            return np.asarray(rows_data, dtype=float)
+            return np.asarray(data[key] if isinstance(data, dict) else data, dtype=float)
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
         if lines and not _is_number(lines[0].split(",")[0]):
             lines = lines[1:]  # header
         return np.array([[float(x) for x in ln.split(",")] for ln in lines])
     except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
-        raise InputError(
-            "--path", spec, f"rows of {len(robot.active_indices)} numbers ({exc})"
-        ) from None
+        raise InputError(option, str(path), f"{expected} ({exc})") from None
 
 
 def _is_number(text: str) -> bool:
@@ -422,17 +426,7 @@ def _read_vertices(spec: str) -> np.ndarray:
     path = Path(spec)
     if not path.is_file():
         raise InputError("FILE", spec, "an existing CSV or JSON file of vertices")
-    text = path.read_text()
-    try:
-        if path.suffix.lower() == ".json":
-            data = json.loads(text)
-            return np.asarray(data["vertices"] if isinstance(data, dict) else data, dtype=float)
-        lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if lines and not _is_number(lines[0].split(",")[0]):
-            lines = lines[1:]
-        return np.array([[float(x) for x in ln.split(",")] for ln in lines])
-    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
-        raise InputError("FILE", spec, f"rows of 3 numbers x, y, z ({exc})") from None
+    return _read_table(path, "vertices", "FILE", "rows of 3 numbers x, y, z")
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
