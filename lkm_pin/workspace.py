@@ -249,8 +249,7 @@ def _collect(
     poses = np.array([robot.end_effector_placement(q).homogeneous for q in configurations])
     poses = poses.reshape(len(kept), 4, 4)
     positions = poses[:, :3, 3]
-    home = robot.end_effector_placement().rotation
-    rotations = [float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in poses]
+    rotations = _rotations(poses, robot.end_effector_placement().rotation)
     counts = Counter(reason for reason, _ in results if reason)
     summary = WorkspaceSummary(
         samples=len(results),
@@ -258,7 +257,7 @@ def _collect(
         rejected={reason: counts.get(reason, 0) for reason in REASONS},
         position_min=positions.min(axis=0) if len(kept) else np.full(3, np.nan),
         position_max=positions.max(axis=0) if len(kept) else np.full(3, np.nan),
-        max_rotation=max(rotations, default=0.0),
+        max_rotation=float(rotations.max()) if len(rotations) else 0.0,
         hull_volume=_hull_volume(positions),
         active_range=half,
         link_radius=robot.link_radius,
@@ -287,10 +286,14 @@ def _hull_volume(points: NDArray[np.float64]) -> float:
         return 0.0
 
 
+def _rotations(poses: NDArray[np.float64], home: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Angle of each pose's rotation relative to home, |log3(R_home^T R)| [rad]."""
+    return np.array([float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in poses])
+
+
 def rotation_angles(result: WorkspaceResult, robot: KnotManipulator) -> NDArray[np.float64]:
     """Rotation of each kept end-effector pose from its home orientation [rad]."""
-    home = robot.end_effector_placement().rotation
-    return np.array([float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in result.poses])
+    return _rotations(result.poses, robot.end_effector_placement().rotation)
 
 
 def plot(result: WorkspaceResult, robot: KnotManipulator, output: str | Path) -> Path:
