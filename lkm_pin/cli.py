@@ -232,7 +232,10 @@ def _read_path(
 
 def _read_table(path: Path, key: str, option: str, expected: str) -> np.ndarray:
     """Rows of numbers from CSV (optional header, # comments) or JSON (a list or {key: list})."""
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(option, str(path), f"a readable text file ({exc})") from None
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)
@@ -259,6 +262,7 @@ PROGRESS_ROWS = 500
 
 def cmd_track(args: argparse.Namespace) -> int:
     """Track a path of active angles and write the configurations as CSV or JSON."""
+    _check_writable(args.output if args.output != "-" else None, "-o")
     robot = _robot_from_args(args)
     path = _read_path(robot, args.path, args.rows, args.to)
     progress = None if args.no_progress or len(path) < PROGRESS_ROWS else ProgressBar("tracking")
@@ -288,9 +292,22 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.output in (None, "-"):
         sys.stdout.write(text)
     else:
-        Path(args.output).write_text(text)
+        _write(args.output, text)
         print(f"wrote {len(configurations)} configurations to {args.output}", file=sys.stderr)
     return status
+
+
+def _write(path: str, text: str) -> None:
+    try:
+        Path(path).write_text(text)
+    except OSError as exc:
+        raise InputError("-o", path, f"a writable file path ({exc.strerror})") from None
+
+
+def _check_writable(path: str | None, option: str) -> None:
+    """Fail before a long computation if its output file cannot be written."""
+    if path is not None and not Path(path).resolve().parent.is_dir():
+        raise InputError(option, path, "a file in an existing directory")
 
 
 def cmd_singular(args: argparse.Namespace) -> int:
@@ -316,6 +333,8 @@ def cmd_singular(args: argparse.Namespace) -> int:
 def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
     from .viewer import Viewer
 
+    if args.port is not None and not 1 <= args.port <= 65535:
+        raise InputError("--port", args.port, "a TCP port 1..65535")
     robot = _robot_from_args(args)
     viewer = Viewer(
         robot,
@@ -369,6 +388,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 
     from . import workspace
 
+    _check_writable(args.plot, "--plot")
     robot = _robot_from_args(args)
     limits = None if args.limit is None else (-args.limit, args.limit)
     progress = False if args.no_progress else None

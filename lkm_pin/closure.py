@@ -72,6 +72,10 @@ CLEARANCE_MARGIN = 1e-3
 MAX_HALVINGS = 12
 #: Tracking stops when sigma_min / sigma_max of the normalised J_p falls below this.
 TRACK_SINGULAR_TOLERANCE = 1e-4
+#: A corrector failure on the smallest step at sigma below this many times the
+#: tolerance is reported as a singularity (the corrector fails there first when
+#: the path is coarse).
+NEAR_SINGULAR = 10.0
 #: A corrector may move the passive joints by at most this fraction of the predicted
 #: step (plus TRACK_ABSOLUTE_STEP) before the step counts as a possible branch jump.
 TRACK_CORRECTION_RATIO = 0.25
@@ -397,6 +401,17 @@ def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:
     return (np.mod(points + shifts, 1.0) - 0.5) * 2.0 * np.pi
 
 
+def _into_limits(q: NDArray[np.float64], limits: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each angle moved by a multiple of 2 pi into its limits where one fits (same pose)."""
+    out = q.copy()
+    low, high = limits[:, 0], limits[:, 1]
+    for i in np.flatnonzero((q < low) | (q > high)):
+        shifted = q[i] + 2.0 * np.pi * np.ceil((low[i] - q[i]) / (2.0 * np.pi))
+        if shifted <= high[i]:
+            out[i] = shifted
+    return out
+
+
 def wrap_angles(q: ArrayLike) -> NDArray[np.float64]:
     """Angles wrapped to [-pi, pi)."""
     return np.asarray(np.mod(np.asarray(q, dtype=float) + np.pi, 2.0 * np.pi) - np.pi)
@@ -431,7 +446,9 @@ def assembly_modes(
         The modes, the one nearest home first, then by distance from home.
     """
     actives = _check_active_angles(robot, active_angles)
-    guesses = np.zeros((starts + 1, robot.n))
+    if isinstance(starts, bool) or not isinstance(starts, (int, np.integer)) or starts < 0:
+        raise InputError("starts", starts, "a number of starts >= 0")
+    guesses = np.zeros((int(starts) + 1, robot.n))
     guesses[1:, robot.passive_columns] = _spread_guesses(starts, seed)
     found: list[ClosureResult] = []
     for guess in guesses:
@@ -439,7 +456,7 @@ def assembly_modes(
             result = solve(robot, actives, guess, check_limits=False)
         except ClosureError:
             continue
-        q = wrap_angles(result.q)
+        q = _into_limits(wrap_angles(result.q), robot.joint_limits)
         if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
             continue
         violations = tuple(robot.limit_violations(q))
@@ -529,6 +546,12 @@ class _Tracker:
                 return outcome  # as close to contact as tracking goes
             piece /= 2.0
             if piece < 0.5**MAX_HALVINGS:
+                if outcome.startswith(("interference", "limits")):
+                    return outcome
+                # The corrector fails on the smallest step: near a fold it does, say so.
+                sigma = self.exact_sigma()
+                if sigma < NEAR_SINGULAR * TRACK_SINGULAR_TOLERANCE:
+                    return f"singular: sigma_min / sigma_max of J_p is {sigma:.3g} and {outcome}"
                 return outcome
 
     def _step(self, goal: NDArray[np.float64]) -> str:
@@ -620,6 +643,8 @@ class _Tracker:
         self.J, self.Ja, self.lu = J, J[:, problem.active_v], lu
         if self.check_interference:
             self.clearance = clearance
+            positions = np.array([problem.data.oMi[j].translation for j in robot.joint_ids])
+            self.reach = REACH_SAFETY * _diameter(positions)
         return ""
 
 
@@ -663,9 +688,10 @@ def track(
         )
     problem = closure_problem(robot)
     q_pin = robot.to_pinocchio(q0)
-    _, raw, merit = problem.evaluate(q_pin)
-    if not _converged(raw, merit):
-        raise InputError("q_start", q_start, f"a closed configuration (closure error {raw:.3g})")
+    if not robot.is_closed(q0):
+        error = robot.closure_error_norm(q0)
+        raise InputError("q_start", q_start, f"a closed configuration (closure error {error:.3g})")
+    problem.evaluate(q_pin)
     violations = robot.limit_violations(q0)
     if violations:
         raise InputError(

@@ -199,6 +199,18 @@ class TrackingError(LKMError):
         self.last_configuration = last_configuration
         self.links = links
 
+    @property
+    def kind(self) -> str:
+        """'singularity', 'interference', 'joint limit' or 'no convergence'."""
+        for prefix, kind in (
+            ("singular", "singularity"),
+            ("interference", "interference"),
+            ("limits", "joint limit"),
+        ):
+            if self.reason.startswith(prefix):
+                return kind
+        return "no convergence"
+
 
 class ViewerError(LKMError):
     """The Meshcat server or the browser could not be started or reached."""

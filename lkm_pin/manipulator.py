@@ -702,6 +702,8 @@ def load_urdf(path: str | Path) -> KnotManipulator:
         raise URDFError(f"expected a file path, got {path!r}")
     try:
         text = Path(path).read_text()
+    except UnicodeDecodeError:
+        raise URDFError(f"{str(path)!r} is not a text (URDF) file") from None
     except OSError as exc:
         raise URDFError(f"cannot read URDF file {str(path)!r}: {exc.strerror}") from None
     return KnotManipulator.from_urdf(text)

@@ -39,6 +39,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--zmq-port", type=int, default=None, help="zmq port (default: from 6000)")
     parser.add_argument("--parent", type=int, default=os.getppid())
     args = parser.parse_args(argv)
+    for port in (args.port, args.zmq_port):
+        if port is not None and not 1 <= port <= 65535:
+            print(f"error=port {port} is not a TCP port (1..65535)", flush=True)
+            return 3
 
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
 

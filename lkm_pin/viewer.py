@@ -25,6 +25,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import weakref
 from pathlib import Path
@@ -93,9 +94,11 @@ class _Server:
             args += ["--port", str(port)]
         if zmq_port is not None:
             args += ["--zmq-port", str(zmq_port)]
+        # The server logs every websocket to stderr: a file, so that no pipe fills up.
+        self._log = tempfile.TemporaryFile(mode="w+")
         try:
             self.process = subprocess.Popen(
-                args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+                args, stdout=subprocess.PIPE, stderr=self._log, text=True
             )
         except OSError as exc:
             raise ViewerError(
@@ -110,7 +113,8 @@ class _Server:
                 self.stop()
                 raise ViewerError(line[len("error=") :])
             if not line and self.process.poll() is not None:
-                errors = self.process.stderr.read() if self.process.stderr else ""
+                self._log.seek(0)
+                errors = self._log.read()
                 raise ViewerError(
                     f"the Meshcat server exited with status {self.process.returncode}: "
                     f"{errors.strip()[-500:]}"
@@ -122,6 +126,13 @@ class _Server:
                 self.stop()
                 raise ViewerError(f"the Meshcat server did not start within {timeout:g} s")
         self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
+        # Keep reading stdout too, so that nothing the server prints can block it.
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _drain(self) -> None:
+        with contextlib.suppress(ValueError, OSError):
+            for _ in self.process.stdout or ():
+                pass
 
     def stop(self) -> None:
         if self.process.poll() is None:
@@ -131,9 +142,7 @@ class _Server:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-        for stream in (self.process.stdout, self.process.stderr):
-            if stream is not None:
-                stream.close()
+        self._log.close()
 
 
 def _check_server(zmq_url: str, timeout: float) -> str:

@@ -33,6 +33,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, LKMError, TrackingError
+from .manipulator import as_real_array
 from .progress import ProgressBar
 
 if TYPE_CHECKING:
@@ -130,17 +131,6 @@ class WorkspaceResult:
     summary: WorkspaceSummary = field(repr=False)
 
 
-def _classify(error: TrackingError) -> str:
-    reason = error.reason
-    if reason.startswith("singular"):
-        return "singularity"
-    if reason.startswith("interference"):
-        return "interference"
-    if reason.startswith("limits"):
-        return "joint limit"
-    return "no convergence"
-
-
 # One manipulator per worker thread (Pinocchio data must not be shared between threads).
 _LOCAL = threading.local()
 
@@ -167,7 +157,7 @@ def _work(
         try:
             configurations = robot.track(path, check_interference=check_interference)
         except TrackingError as error:
-            out.append((_classify(error), None))
+            out.append((error.kind, None))
             continue
         out.append(("", configurations[-1]))
     return out
@@ -198,10 +188,14 @@ def sample(
         progress: True or False to force a progress bar on stderr, a callback
             progress(done, total), or None for a bar from 1000 samples.
     """
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
         raise InputError("n", n, "a positive number of samples")
+    n = int(n)
     count = len(robot.active_indices)
-    half = np.broadcast_to(np.asarray(active_range, dtype=float), (count,)).copy()
+    spread = as_real_array(active_range)
+    if spread.shape not in ((), (count,)):
+        spread = np.full(0, np.nan)
+    half = np.broadcast_to(spread, (count,)).copy() if spread.size else np.full(count, np.nan)
     if not (np.isfinite(half).all() and (half > 0).all()):
         raise InputError("active_range", active_range, "positive finite half-widths [rad]")
     if limits is not None:

@@ -241,3 +241,36 @@ def test_urdf_of_a_catalogue_knot(tmp_path):
     assert main(["urdf", "--knot", "figure_eight", "-o", str(path)]) == 0
     assert lkm_pin.load_urdf(path).n == 14
     assert main(["urdf", "--knot", "nonesuch"]) == 2
+
+
+def test_workspace_command_prints_and_plots(tmp_path, capsys):
+    """Lkm workspace prints the summary and writes the plot."""
+    plot = tmp_path / "ws.png"
+    argv = ["workspace", "--samples", "20", "--range", "0.2", "--plot", str(plot), "--no-progress"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "20 samples" in out and "convex hull volume" in out and plot.is_file()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["solve", "0", "0", "0", "0", "0", "0", "--modes", "--starts", "-1"],
+        ["track", "-o", "/nonexistent/dir/q.csv"],
+        ["workspace", "--plot", "/nonexistent/dir/w.png", "--samples", "5"],
+        ["view", "--port", "99999"],
+    ],
+)
+def test_bad_command_lines_exit_2(argv, capsys):
+    """Bad options and unwritable outputs give the package's error and exit status 2."""
+    assert main(argv) == 2
+    assert "error: invalid" in capsys.readouterr().err
+
+
+def test_binary_files_are_refused(tmp_path, capsys):
+    """A binary file given as a path or a URDF is refused with a message, not a traceback."""
+    junk = tmp_path / "junk.csv"
+    junk.write_bytes(bytes(range(256)))
+    assert main(["track", "--path", str(junk)]) == 2
+    assert main(["urdf", "--urdf-file", str(junk)]) == 2
+    assert "not a text" in capsys.readouterr().err

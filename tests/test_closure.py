@@ -101,7 +101,7 @@ def test_bad_active_angles_are_rejected(paper_robot, angles):
 def test_assembly_modes_at_home(paper_knot, paper_robot):
     """At home the search finds distinct closed modes, home first, each verified independently."""
     modes = closure.assembly_modes(paper_robot, np.zeros(6), starts=256)
-    assert len(modes) >= 2
+    assert len(modes) == 2  # the README's count
     np.testing.assert_allclose(modes[0].q, 0.0, atol=1e-9)
     for i, mode in enumerate(modes):
         np.testing.assert_array_equal(mode.q[ACTIVE], 0.0)
@@ -205,3 +205,41 @@ def test_singularity_report_flags_a_singular_set(paper_knot):
     assert report.jp_singular
     assert report.condition > 1e12
     assert report.jp_determinant == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("rows", [2, 21, 401])
+def test_singularity_stops_are_called_so_however_coarse_the_path(paper_robot, rows):
+    """Whether the monitor or the corrector meets the fold first, the stop is a singularity."""
+    path = np.linspace(0.0, 1.0, rows)[:, None] * TOWARD_SINGULARITY
+    with pytest.raises(TrackingError) as info:
+        paper_robot.track(path, check_interference=False)
+    assert info.value.kind == "singularity"
+    s = paper_robot.singularity(info.value.last_configuration).jp_singular_values
+    assert s[-1] / s[0] < closure.NEAR_SINGULAR * closure.TRACK_SINGULAR_TOLERANCE
+
+
+def test_assembly_modes_use_the_limit_range_beyond_pi(paper_knot):
+    """With limits (-2.5, 3.5) the flipped mode is returned with D, F, I = +pi, within limits."""
+    robot = lkm_pin.KnotManipulator(paper_knot, joint_limits=(-2.5, 3.5))
+    modes = closure.assembly_modes(robot, np.zeros(6), starts=64)
+    assert len(modes) == 2
+    flipped = modes[1].q
+    assert flipped[3] == pytest.approx(np.pi) and flipped[5] == pytest.approx(np.pi)
+    assert robot.is_closed(flipped) and not robot.limit_violations(flipped)
+
+
+@pytest.mark.parametrize("starts", [-1, 2.5, "x", True])
+def test_bad_start_counts_are_rejected(paper_robot, starts):
+    """The number of starts must be a non-negative integer."""
+    with pytest.raises(InputError, match="starts"):
+        closure.assembly_modes(paper_robot, np.zeros(6), starts=starts)
+
+
+def test_track_accepts_a_start_closed_to_the_closure_tolerance(paper_robot):
+    """A start rounded to 9 decimals (closed to CLOSURE_TOLERANCE) is accepted."""
+    q = np.round(paper_robot.solve_closure([0.05, 0, 0, 0, 0, -0.05]), 9)
+    assert paper_robot.is_closed(q)
+    path = (
+        np.linspace(0, 1, 5)[:, None] * q[ACTIVE] + (1 - np.linspace(0, 1, 5))[:, None] * q[ACTIVE]
+    )
+    assert paper_robot.track(path, q_start=q).shape == (5, 12)

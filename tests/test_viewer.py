@@ -220,3 +220,20 @@ def test_show_points_draws_a_cloud_and_checks_its_shape(viewer):
     viewer.show_points(np.random.default_rng(0).normal(size=(50, 3)) * 20, name="cloud")
     with pytest.raises(lkm_pin.InputError, match=r"\(k, 3\)"):
         viewer.show_points(np.zeros((4, 2)))
+
+
+def test_server_survives_many_browser_connections(viewer):
+    """Hundreds of page loads (each logs to the server's stderr) do not block the server."""
+    import asyncio
+
+    import tornado.websocket
+
+    address = viewer.url.replace("http://", "ws://").replace("/static/", "/")
+
+    async def connect_many(count: int) -> None:
+        for _ in range(count):
+            connection = await tornado.websocket.websocket_connect(address)
+            connection.close()
+
+    asyncio.run(connect_many(600))
+    viewer.show(np.zeros(12))  # would hang if the server were blocked

@@ -103,3 +103,25 @@ def test_plot_writes_a_png(sampled, tmp_path):
     path = workspace.plot(result, robot, tmp_path / "ws.png")
     width, height = Image.open(path).size
     assert width > 500 and height > 500
+
+
+def test_singularity_rejections_are_counted_as_such():
+    """Samples stopped by a fold count as singularities, not as failed convergence."""
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    result = workspace.sample(robot, 60, 0.8, seed=5, check_interference=False, progress=False)
+    assert result.summary.rejected["singularity"] > 0
+    assert result.summary.rejected["no convergence"] == 0
+
+
+@pytest.mark.parametrize("spread", [[0.1, 0.2], "abc", [[0.1] * 6]])
+def test_bad_active_range_shapes(spread):
+    """An active range of the wrong shape is an InputError."""
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    with pytest.raises(lkm_pin.InputError, match="active_range"):
+        workspace.sample(robot, 5, spread)
+
+
+def test_numpy_integer_counts_are_accepted():
+    """N may be a numpy integer."""
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    assert workspace.sample(robot, np.int64(3), 0.05, progress=False).summary.samples == 3
