@@ -67,7 +67,10 @@ def main() -> None:
 
     # solve_closure
     iterations = [closure.solve(robot, a).iterations for a in inputs]
-    t_solve = statistics.median(median_time(lambda a=a: robot.solve_closure(a), 5) for a in inputs)
+    compared = inputs[:50]  # the same inputs for the solver and the scipy baseline
+    t_solve = statistics.median(
+        median_time(lambda a=a: robot.solve_closure(a), 5) for a in compared
+    )
 
     # (a) scipy least_squares on the same residual, same start
     def scipy_solve(a: np.ndarray) -> object:
@@ -85,12 +88,13 @@ def main() -> None:
     scipy_runs = [scipy_solve(a) for a in inputs]
     scipy_nfev = float(np.mean([r.nfev for r in scipy_runs]))
     scipy_err = max(float(np.linalg.norm(r.fun)) for r in scipy_runs)
-    t_scipy = statistics.median(median_time(lambda a=a: scipy_solve(a), 1) for a in inputs[:50])
+    t_scipy = statistics.median(median_time(lambda a=a: scipy_solve(a), 1) for a in compared)
 
     # tracking: 1000 rows from home towards a reachable input
     target = inputs[int(np.argmax([np.abs(a).max() for a in inputs]))] * 0.5
     path = np.linspace(0.0, 1.0, 1001)[:, None] * target
     t_track = median_time(lambda: robot.track(path), 5)
+    t_free = median_time(lambda: robot.track(path, check_interference=False), 5)
 
     # velocity analysis
     t_rates = median_time(lambda: robot.joint_rates(np.arange(1.0, 7.0)), 2000)
@@ -108,6 +112,10 @@ def main() -> None:
     print(
         f"{'track, per row (1000 rows)':34}{t_track / 1000 * 1e6:10.1f}us"
         f"{t_track / 1000 / t_bare:11.1f}x   whole path {t_track * 1e3:.1f} ms"
+    )
+    print(
+        f"{'  the same without interference':34}{t_free / 1000 * 1e6:10.1f}us"
+        f"{t_free / 1000 / t_bare:11.1f}x   whole path {t_free * 1e3:.1f} ms"
     )
     print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
     print(

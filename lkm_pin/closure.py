@@ -48,6 +48,10 @@ if TYPE_CHECKING:
 
 #: Closure accuracy demanded of a solution: raw and length-normalised error norms.
 SOLVE_TOLERANCE = 1e-10
+#: For knots so large that positions cannot be resolved to SOLVE_TOLERANCE in double
+#: precision (beyond about 1e4 units), the raw norm needs only this times the longest
+#: stick (the normalised one still needs SOLVE_TOLERANCE).
+ROUNDING_FLOOR = 1e-14
 #: Iteration budget of :func:`solve`.
 MAX_ITERATIONS = 60
 #: Iteration budget of one corrector in :func:`track` before the step is halved.
@@ -62,6 +66,8 @@ MAX_JOINT_STEP = 0.1
 #: Factor on the first-order bound of how far links approach in one step (the motion
 #: between two tracked configurations is not exactly straight in joint space).
 REACH_SAFETY = 1.5
+#: The polygon's diameter is measured again after the joints have turned this much [rad].
+REMEASURE_TURN = 0.2
 #: A step whose predicted motion could use more than this share of the clearance is
 #: refused before it is corrected (the corrected motion is checked against all of it).
 PREDICTED_SHARE = 0.8
@@ -170,6 +176,7 @@ class ClosureProblem:
         self.weights = np.array([1 / self.scale] * 3 + [1.0] * 3)  # Pinocchio (lin; ang)
         self.step = np.zeros(robot.model.nv)
         self.home = robot.to_pinocchio(None)
+        self.raw_tolerance = _raw_tolerance(self.scale)
 
     def evaluate(self, q_pin: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
         """Kinematics and joint Jacobians at q_pin; the normalised error and both norms."""
@@ -216,8 +223,13 @@ def closure_problem(robot: KnotManipulator) -> ClosureProblem:
     return cached
 
 
-def _converged(raw: float, merit: float) -> bool:
-    return raw <= SOLVE_TOLERANCE and merit <= SOLVE_TOLERANCE
+def _converged(raw: float, merit: float, raw_tolerance: float = SOLVE_TOLERANCE) -> bool:
+    return raw <= raw_tolerance and merit <= SOLVE_TOLERANCE
+
+
+def _raw_tolerance(scale: float) -> float:
+    """SOLVE_TOLERANCE, or the rounding floor of positions for knots beyond ~1e4 units."""
+    return max(SOLVE_TOLERANCE, ROUNDING_FLOOR * scale)
 
 
 def _singular_values(matrix: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -262,7 +274,7 @@ def _newton(
     _, raw, merit = problem.evaluate(q_pin) if evaluated is None else evaluated
     angles = angles.copy()
     iterations = 0
-    while not _converged(raw, merit) and iterations < max_iterations:
+    while not _converged(raw, merit, problem.raw_tolerance) and iterations < max_iterations:
         # Row weights do not change the Newton step, only the merit below.
         jp = (
             pin.Jlog6(cd.c1Mc2.inverse())
@@ -339,7 +351,7 @@ def solve(
     # closure Jlog6 is the identity, so J_c alone gives the singular values.
     jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
     sigma = _sigma_ratio(problem.paper_passive(jc[:, problem.passive_v]))
-    if not _converged(out.raw, out.merit):
+    if not _converged(out.raw, out.merit, problem.raw_tolerance):
         reason = (
             "the iteration budget ran out"
             if out.iterations >= max_iterations
@@ -500,7 +512,8 @@ class _Tracker:
         # Link j moves relative to link i only through the joints on a path between
         # them, each turning dq_k about an axis no further than the polygon's diameter
         # from any of its points: their distance changes by at most diameter sum |dq|.
-        self.reach = REACH_SAFETY * _diameter(robot.joint_positions(angles))
+        self.diameter = _diameter(robot.joint_positions(angles))
+        self.turned = 0.0  # sum |dq| since the diameter was measured
         self.margin = CLEARANCE_MARGIN * robot.knot.scale
         problem.evaluate(q_pin)
         if check_interference:
@@ -515,6 +528,15 @@ class _Tracker:
         self.J = self.problem.jacobian_here()
         self.Ja = self.J[:, self.problem.active_v]
         self.lu = eigenpy.FullPivLU(self.J[:, self.problem.passive_v])
+
+    def reach(self) -> float:
+        """Bound on how far one link can move relative to another per radian of sum |dq|.
+
+        The polygon's diameter grows by at most 2 diameter sum |dq| while the
+        joints turn, so the diameter measured before turning by sum |dq| = s
+        bounds it by diameter (1 + 2 s).
+        """
+        return REACH_SAFETY * self.diameter * (1.0 + 2.0 * self.turned)
 
     def exact_sigma(self) -> float:
         """sigma_min / sigma_max of the paper's normalised J_p at the current solution."""
@@ -561,7 +583,7 @@ class _Tracker:
         predicted = -self.lu.solve(self.Ja @ d_active)
         if self.check_interference:  # cheap early refusal, before any corrector work
             predicted_motion = float(np.abs(predicted).sum() + np.abs(d_active).sum())
-            if self.reach * predicted_motion >= PREDICTED_SHARE * self.clearance.distance:
+            if self.reach() * predicted_motion >= PREDICTED_SHARE * self.clearance.distance:
                 near = self.clearance
                 self.blocking_links = near.names
                 return (
@@ -572,7 +594,7 @@ class _Tracker:
         werr, raw, merit = problem.evaluate(q_pin)
         moved = predicted.copy()
         for _ in range(CHORD_ITERATIONS):
-            if _converged(raw, merit):
+            if _converged(raw, merit, problem.raw_tolerance):
                 break
             correction = -self.lu.solve(problem.cd.constraint_position_error)
             trial = problem.integrate(q_pin, correction)
@@ -584,10 +606,10 @@ class _Tracker:
         angles = self.angles.copy()
         angles[problem.active] = goal
         angles[passive] += moved
-        if not _converged(raw, merit):
+        if not _converged(raw, merit, problem.raw_tolerance):
             problem.evaluate(q_pin)
             out = _newton(problem, q_pin, angles, CORRECTOR_ITERATIONS, (werr, raw, merit))
-            if not _converged(out.raw, out.merit):
+            if not _converged(out.raw, out.merit, problem.raw_tolerance):
                 return f"the corrector did not converge (closure error {out.raw:.3g})"
             q_pin, angles = out.q_pin, out.angles
         robot = problem.robot
@@ -605,7 +627,7 @@ class _Tracker:
             # A step that could close the current clearance (see __init__) is refused,
             # and so halved.
             near = self.clearance
-            if self.reach * float(motion.sum()) >= near.distance:
+            if self.reach() * float(motion.sum()) >= near.distance:
                 self.blocking_links = near.names
                 return (
                     f"interference: links {near.names[0]} and {near.names[1]} would touch "
@@ -643,8 +665,10 @@ class _Tracker:
         self.J, self.Ja, self.lu = J, J[:, problem.active_v], lu
         if self.check_interference:
             self.clearance = clearance
-            positions = np.array([problem.data.oMi[j].translation for j in robot.joint_ids])
-            self.reach = REACH_SAFETY * _diameter(positions)
+            self.turned += float(motion.sum())
+            if self.turned > REMEASURE_TURN:
+                positions = np.array([problem.data.oMi[j].translation for j in robot.joint_ids])
+                self.diameter, self.turned = _diameter(positions), 0.0
         return ""
 
 

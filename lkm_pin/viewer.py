@@ -402,7 +402,12 @@ class Viewer:
     def _draw_static(self) -> None:
         knot = self.robot.knot
         size = float(knot.lengths.min())
-        self.meshcat[f"{ROOT}/fixed_frame_A"].set_object(mg.triad(0.6 * size))
+        # The fixed frame at A: its x and y arms run along the two sticks at A, so they
+        # are drawn longer than those sticks to show; meshcat's own origin triad would
+        # sit at the scene centre and read as the fixed frame, so it is hidden.
+        arms = 1.25 * float(max(knot.lengths[0], knot.lengths[-1]))
+        self.meshcat[f"{ROOT}/fixed_frame_A"].set_object(mg.triad(arms))
+        self.meshcat["/Axes"].set_property("visible", False)
         self.arrow_length = 0.45 * size
         self.label_height = 0.22 * size
         if self._axes:
