@@ -18,6 +18,7 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -392,26 +393,15 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     robot = _robot_from_args(args)
     limits = None if args.limit is None else (-args.limit, args.limit)
     progress = False if args.no_progress else None
-    if args.workers > 1:
-        with ProcessPoolExecutor(args.workers) as pool:
-            result = workspace.sample(
-                robot,
-                args.samples,
-                args.range,
-                limits,
-                args.seed,
-                pool,
-                not args.no_interference,
-                progress,
-            )
-    else:
+    with contextlib.ExitStack() as stack:
+        pool = stack.enter_context(ProcessPoolExecutor(args.workers)) if args.workers > 1 else None
         result = workspace.sample(
             robot,
             args.samples,
             args.range,
             limits,
             args.seed,
-            None,
+            pool,
             not args.no_interference,
             progress,
         )

@@ -239,7 +239,5 @@ def test_track_accepts_a_start_closed_to_the_closure_tolerance(paper_robot):
     """A start rounded to 9 decimals (closed to CLOSURE_TOLERANCE) is accepted."""
     q = np.round(paper_robot.solve_closure([0.05, 0, 0, 0, 0, -0.05]), 9)
     assert paper_robot.is_closed(q)
-    path = (
-        np.linspace(0, 1, 5)[:, None] * q[ACTIVE] + (1 - np.linspace(0, 1, 5))[:, None] * q[ACTIVE]
-    )
+    path = np.tile(q[ACTIVE], (5, 1))  # stay at q
     assert paper_robot.track(path, q_start=q).shape == (5, 12)
