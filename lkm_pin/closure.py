@@ -299,15 +299,7 @@ def _newton(
 
 
 def _check_active_angles(robot: KnotManipulator, active_angles: ArrayLike) -> NDArray[np.float64]:
-    count = len(robot.active_indices)
-    values = as_real_array(active_angles)
-    if values.shape != (count,) or not np.isfinite(values).all():
-        raise InputError(
-            "active_angles",
-            active_angles,
-            f"{count} finite angles for the active joints {robot.active} in loop order [rad]",
-        )
-    return values
+    return robot.check_active_vector(active_angles, "active_angles", "angles", "rad")
 
 
 def solve(

@@ -510,8 +510,27 @@ class KnotManipulator:
 
     def closure_error_norm(self, q: ArrayLike | None = None) -> float:
         """|angular error| + |linear error| / (longest stick): unit-free."""
-        err = self.closure_error(q)
-        return float(np.linalg.norm(err[:3]) + np.linalg.norm(err[3:]) / self.knot.scale)
+        self.update_kinematics(q)
+        return self.current_closure_error_norm()
+
+    def current_closure_error_norm(self) -> float:
+        """:meth:`closure_error_norm` of the kinematics last computed in ``data``."""
+        err = self.constraint_data.constraint_position_error  # (linear; angular)
+        return float(np.linalg.norm(err[:3]) / self.knot.scale + np.linalg.norm(err[3:]))
+
+    def check_active_vector(
+        self, values: ArrayLike, name: str, what: str, unit: str
+    ) -> NDArray[np.float64]:
+        """Values as one finite number per active joint, or an InputError saying so."""
+        count = len(self._active)
+        array = as_real_array(values)
+        if array.shape != (count,) or not np.isfinite(array).all():
+            raise InputError(
+                name,
+                values,
+                f"{count} finite {what} for the active joints {self.active} in loop order [{unit}]",
+            )
+        return array
 
     def is_closed(self, q: ArrayLike | None = None) -> bool:
         """Whether q satisfies the loop closure to :data:`CLOSURE_TOLERANCE`."""

@@ -35,7 +35,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import InputError, NotClosedError, SingularActiveSetError
-from .manipulator import CLOSURE_TOLERANCE, LOOP_CONSTRAINTS, as_real_array, format_joint_set
+from .manipulator import CLOSURE_TOLERANCE, LOOP_CONSTRAINTS, format_joint_set
 from .screws import Twist, swap_halves
 
 if TYPE_CHECKING:
@@ -99,7 +99,9 @@ def compute_loop_jacobian(
     """
     robot.update_kinematics(q)
     if check_closed:
-        _raise_if_open(robot)
+        norm = robot.current_closure_error_norm()
+        if not norm <= CLOSURE_TOLERANCE:
+            raise NotClosedError(norm, CLOSURE_TOLERANCE)
     jacobian = pin.getConstraintJacobian(
         robot.model, robot.data, robot.constraint_model, robot.constraint_data
     )
@@ -139,28 +141,8 @@ def normalise_lengths(jacobian: NDArray[np.float64], length: float) -> NDArray[n
     return scaled
 
 
-def _raise_if_open(robot: KnotManipulator) -> None:
-    """NotClosedError unless the kinematics last computed close the loop."""
-    err = robot.constraint_data.constraint_position_error
-    norm = float(np.linalg.norm(err[:3]) / robot.knot.scale + np.linalg.norm(err[3:]))
-    if not norm <= CLOSURE_TOLERANCE:
-        raise NotClosedError(norm, CLOSURE_TOLERANCE)
-
-
-def _closed_jacobian(robot: KnotManipulator, q: ArrayLike | None) -> NDArray[np.float64]:
-    return compute_loop_jacobian(robot, q, check_closed=True)
-
-
 def _check_active_rates(robot: KnotManipulator, active_rates: ArrayLike) -> NDArray[np.float64]:
-    count = len(robot.active_indices)
-    rates = as_real_array(active_rates)
-    if rates.shape != (count,) or not np.all(np.isfinite(rates)):
-        raise InputError(
-            "active_rates",
-            active_rates,
-            f"{count} finite rates for the active joints {robot.active} in loop order [rad/s]",
-        )
-    return rates
+    return robot.check_active_vector(active_rates, "active_rates", "rates", "rad/s")
 
 
 def _solve_passive(
@@ -202,7 +184,7 @@ def compute_passive_rates(
         SingularActiveSetError: If J_p is singular at q.
     """
     rates = _check_active_rates(robot, active_rates)
-    return _solve_passive(robot, _closed_jacobian(robot, q), rates)
+    return _solve_passive(robot, compute_loop_jacobian(robot, q), rates)
 
 
 def compute_joint_rates(
@@ -212,7 +194,7 @@ def compute_joint_rates(
     rates = _check_active_rates(robot, active_rates)
     full = np.empty(robot.n)
     full[robot.active_columns] = rates
-    full[robot.passive_columns] = _solve_passive(robot, _closed_jacobian(robot, q), rates)
+    full[robot.passive_columns] = _solve_passive(robot, compute_loop_jacobian(robot, q), rates)
     return full
 
 
@@ -240,7 +222,7 @@ def compute_mobility(robot: KnotManipulator, q: ArrayLike | None = None) -> Mobi
     6 (N - 1 - j) + j = n - 6. The instantaneous mobility n - rank J can
     exceed it where the loop Jacobian loses rank.
     """
-    jacobian = _closed_jacobian(robot, q)
+    jacobian = compute_loop_jacobian(robot, q)
     sigma = np.linalg.svd(normalise_lengths(jacobian, robot.knot.scale), compute_uv=False)
     rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
     n = robot.n
@@ -299,7 +281,7 @@ def admissible_active_sets(
         q: A closed configuration (default home).
         limit: Stop after this many (default: all).
     """
-    return admissible_active_sets_from_jacobian(robot, _closed_jacobian(robot, q), limit)
+    return admissible_active_sets_from_jacobian(robot, compute_loop_jacobian(robot, q), limit)
 
 
 def default_active_set(robot: KnotManipulator) -> tuple[int, ...]:
@@ -310,7 +292,7 @@ def default_active_set(robot: KnotManipulator) -> tuple[int, ...]:
     from .manipulator import _nearest_joints, parse_active
 
     nearest = _nearest_joints(robot.n, robot.fixed_link)
-    jacobian = _closed_jacobian(robot, None)
+    jacobian = compute_loop_jacobian(robot, None)
     passive = [i for i in range(robot.n) if i not in nearest]
     sigma = np.linalg.svd(
         normalise_lengths(jacobian[:, passive], robot.knot.scale), compute_uv=False
