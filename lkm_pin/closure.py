@@ -39,7 +39,9 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
+from . import kernel
 from .errors import ClosureError, InputError, TrackingError
+from .interference import Clearance
 from .manipulator import as_real_array
 from .velocity import SINGULAR_TOLERANCE, compute_loop_jacobian, normalise_lengths
 
@@ -177,6 +179,31 @@ class ClosureProblem:
         self.step = np.zeros(robot.model.nv)
         self.home = robot.to_pinocchio(None)
         self.raw_tolerance = _raw_tolerance(self.scale)
+        self.limited = bool(np.isfinite(robot.joint_limits).any())
+        self._kernel: kernel.KernelProblem | None = None
+        self._home_tangent: NDArray[np.float64] | None = None
+
+    def home_tangent(self) -> NDArray[np.float64] | None:
+        """d q_p / d q_a at home (Eq. 10, 6 x (n - 6)), or None if J_p is singular there.
+
+        Computed once; it gives :func:`solve` its first-order start from home.
+        """
+        if self._home_tangent is None:
+            self.evaluate(self.home)
+            J = self.jacobian_here()
+            lu = eigenpy.FullPivLU(J[:, self.passive_v])
+            self._home_tangent = (
+                -lu.solve(J[:, self.active_v]) if lu.isInvertible() else np.zeros((6, 0))
+            )
+        return self._home_tangent if self._home_tangent.shape[1] else None
+
+    def compiled(self) -> kernel.KernelProblem | None:
+        """The compiled twin of this problem, or None when the kernels are not in use."""
+        if not kernel.enabled():
+            return None
+        if self._kernel is None:
+            self._kernel = kernel.KernelProblem(self, _kernel_settings(self.raw_tolerance))
+        return self._kernel
 
     def evaluate(self, q_pin: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
         """Kinematics and joint Jacobians at q_pin; the normalised error and both norms."""
@@ -221,6 +248,28 @@ def closure_problem(robot: KnotManipulator) -> ClosureProblem:
         cached = ClosureProblem(robot)
         robot._closure_problem = cached
     return cached
+
+
+def _kernel_settings(raw_tolerance: float) -> tuple[float, ...]:
+    """This module's constants, in the order lkm_pin/_kernel.cpp reads them."""
+    return (
+        raw_tolerance,
+        SOLVE_TOLERANCE,
+        _ARMIJO,
+        _MIN_STEP,
+        CORRECTOR_ITERATIONS,
+        CHORD_ITERATIONS,
+        CHORD_CONTRACTION,
+        MAX_JOINT_STEP,
+        REACH_SAFETY,
+        REMEASURE_TURN,
+        PREDICTED_SHARE,
+        MAX_HALVINGS,
+        TRACK_SINGULAR_TOLERANCE,
+        NEAR_SINGULAR,
+        TRACK_CORRECTION_RATIO,
+        TRACK_ABSOLUTE_STEP,
+    )
 
 
 def _converged(raw: float, merit: float, raw_tolerance: float = SOLVE_TOLERANCE) -> bool:
@@ -298,6 +347,23 @@ def _newton(
     return _Newton(q_pin, angles, iterations, raw, merit)
 
 
+def _newton_from_home(problem: ClosureProblem, actives: NDArray[np.float64], budget: int) -> _Newton:
+    """Newton from home moved along its tangent by the actives, or from home if that fails."""
+    tangent = problem.home_tangent()
+    starts = [np.zeros(6)] if tangent is None else [tangent @ actives, np.zeros(6)]
+    total = 0
+    for predicted in starts:
+        angles = np.zeros(problem.robot.n)
+        angles[problem.active] = actives
+        angles[problem.passive] = predicted
+        q_pin = problem.integrate(problem.home, predicted, actives)
+        out = _newton(problem, q_pin, angles, budget - total)
+        total += out.iterations
+        if _converged(out.raw, out.merit, problem.raw_tolerance) or total >= budget:
+            break
+    return _Newton(out.q_pin, out.angles, total, out.raw, out.merit)
+
+
 def _check_active_angles(robot: KnotManipulator, active_angles: ArrayLike) -> NDArray[np.float64]:
     return robot.check_active_vector(active_angles, "active_angles", "angles", "rad")
 
@@ -316,6 +382,9 @@ def solve(
         active_angles: Angles of the active joints, ascending loop order [rad].
         q_guess: Full loop-order configuration whose passive angles start the
             iteration (its active angles are replaced by ``active_angles``).
+            None starts from home moved along its tangent, the first-order
+            prediction of Eq. 10 (d q_p = -J_p^-1 J_a d q_a, computed once per
+            active set), and if the iteration fails from there, from home itself.
         max_iterations: Iteration budget.
         check_limits: Raise if the solution leaves the joint limits (with
             False, the result lists the violations instead).
@@ -328,21 +397,29 @@ def solve(
     """
     actives = _check_active_angles(robot, active_angles)
     problem = closure_problem(robot)
-    if q_guess is None:  # home, with the actives turned: exact on the circle
-        angles = np.zeros(robot.n)
-        angles[problem.active] = actives
-        problem.step[:] = 0.0
-        problem.step[problem.active_v] = actives
-        q_pin = np.asarray(pin.integrate(problem.model, problem.home, problem.step))
+    compiled = problem.compiled()
+    if q_guess is None:
+        if compiled is not None:
+            _, q_pin, angles, iterations, raw, merit, sigma = compiled.solve_from_home(
+                actives, max_iterations
+            )
+            out = _Newton(q_pin, angles, iterations, raw, merit)
+        else:
+            out = _newton_from_home(problem, actives, max_iterations)
     else:
         angles = robot.check_configuration(q_guess).copy()
         angles[problem.active] = actives
         q_pin = robot.to_pinocchio(angles)
-    out = _newton(problem, q_pin, angles, max_iterations)
-    # At the returned iterate the kinematics are current; within the tolerance of
-    # closure Jlog6 is the identity, so J_c alone gives the singular values.
-    jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
-    sigma = _sigma_ratio(problem.paper_passive(jc[:, problem.passive_v]))
+        if compiled is not None:
+            _, iterations, raw, merit, sigma = compiled.solve(q_pin, angles, max_iterations)
+            out = _Newton(q_pin, angles, iterations, raw, merit)
+        else:
+            out = _newton(problem, q_pin, angles, max_iterations)
+    if compiled is None:
+        # At the returned iterate the kinematics are current; within the tolerance of
+        # closure Jlog6 is the identity, so J_c alone gives the singular values.
+        jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
+        sigma = _sigma_ratio(problem.paper_passive(jc[:, problem.passive_v]))
     if not _converged(out.raw, out.merit, problem.raw_tolerance):
         reason = (
             "the iteration budget ran out"
@@ -358,7 +435,7 @@ def solve(
             out.raw,
             sigma,
         )
-    violations = tuple(robot.limit_violations(out.angles))
+    violations = tuple(robot.limit_violations(out.angles)) if problem.limited else ()
     if violations and check_limits:
         raise ClosureError(
             "the closed configuration violates joint limits: " + ", ".join(violations),
@@ -486,6 +563,12 @@ class _Tracker:
     (s_min - |E|) / (s_max + |E|) bounds sigma_min / sigma_max from below
     without a new SVD, which is computed only when that bound drops below
     half the reference ratio or below the stopping threshold.
+
+    Interference is checked without measuring every step: with the clearance
+    c measured at some configuration and sum |dq| = s turned since, no two
+    links can have touched while reach s < c (see :meth:`reach`), so the
+    clearance is measured again only when a step could break that bound.
+    Measurements use their own Pinocchio data at the current configuration.
     """
 
     def __init__(
@@ -507,9 +590,11 @@ class _Tracker:
         self.diameter = _diameter(robot.joint_positions(angles))
         self.turned = 0.0  # sum |dq| since the diameter was measured
         self.margin = CLEARANCE_MARGIN * robot.knot.scale
-        problem.evaluate(q_pin)
+        self.measure_data = problem.model.createData()
+        self.since = 0.0  # sum |dq| since the clearance was measured
         if check_interference:
-            self.clearance = robot.interference.clearance_here(problem.model, problem.data)
+            self.clearance = self.measure(q_pin)
+        problem.evaluate(q_pin)
         self._refresh()
         self._set_reference(problem.paper_passive(self.J[:, problem.passive_v]))
         self.det_sign = float(np.sign(self.lu.determinant()))
@@ -529,6 +614,26 @@ class _Tracker:
         bounds it by diameter (1 + 2 s).
         """
         return REACH_SAFETY * self.diameter * (1.0 + 2.0 * self.turned)
+
+    def measure(self, q_pin: NDArray[np.float64]) -> Clearance:
+        """The clearance at q_pin, with the tracker's own Pinocchio data."""
+        model = self.problem.model
+        pin.forwardKinematics(model, self.measure_data, q_pin)
+        return self.problem.robot.interference.clearance_here(model, self.measure_data)
+
+    def may_touch(self, motion: float, share: float) -> bool:
+        """Whether links could touch within ``motion`` more sum |dq| from here.
+
+        True when reach (since + motion) reaches ``share`` of the clearance on
+        record; if that was measured before the current configuration, it is
+        measured here first and the test repeated with since = 0.
+        """
+        if self.reach() * (self.since + motion) < share * self.clearance.distance:
+            return False
+        if self.since > 0.0:
+            self.clearance, self.since = self.measure(self.q_pin), 0.0
+            return self.reach() * motion >= share * self.clearance.distance
+        return True
 
     def exact_sigma(self) -> float:
         """sigma_min / sigma_max of the paper's normalised J_p at the current solution."""
@@ -575,7 +680,7 @@ class _Tracker:
         predicted = -self.lu.solve(self.Ja @ d_active)
         if self.check_interference:  # cheap early refusal, before any corrector work
             predicted_motion = float(np.abs(predicted).sum() + np.abs(d_active).sum())
-            if self.reach() * predicted_motion >= PREDICTED_SHARE * self.clearance.distance:
+            if self.may_touch(predicted_motion, PREDICTED_SHARE):
                 near = self.clearance
                 self.blocking_links = near.names
                 return (
@@ -615,24 +720,15 @@ class _Tracker:
         motion = np.abs(angles - self.angles)
         if float(motion.max()) > MAX_JOINT_STEP:
             return f"a joint would turn {float(motion.max()):.3g} rad in one step"
-        if self.check_interference:
-            # A step that could close the current clearance (see __init__) is refused,
-            # and so halved.
+        motion_sum = float(motion.sum())
+        if self.check_interference and self.may_touch(motion_sum, 1.0):
+            # A step that could close the clearance (see __init__) is refused, and so halved.
             near = self.clearance
-            if self.reach() * float(motion.sum()) >= near.distance:
-                self.blocking_links = near.names
-                return (
-                    f"interference: links {near.names[0]} and {near.names[1]} would touch "
-                    f"(capsule distance {near.distance:.3g})"
-                )
-            # The data hold the corrected configuration's kinematics.
-            clearance = robot.interference.clearance_here(problem.model, problem.data)
-            if clearance.touching:  # not reached while the bound above holds
-                self.blocking_links = clearance.names
-                return (
-                    f"interference: links {clearance.names[0]} and {clearance.names[1]} "
-                    f"would touch (capsule distance {clearance.distance:.3g})"
-                )
+            self.blocking_links = near.names
+            return (
+                f"interference: links {near.names[0]} and {near.names[1]} would touch "
+                f"(capsule distance {near.distance:.3g})"
+            )
         correction_size = float(abs(angles[passive] - self.angles[passive] - predicted).max())
         allowed = TRACK_CORRECTION_RATIO * float(abs(predicted).max()) + TRACK_ABSOLUTE_STEP
         if correction_size > allowed:
@@ -656,8 +752,8 @@ class _Tracker:
         self.q_pin, self.angles = q_pin, angles
         self.J, self.Ja, self.lu = J, J[:, problem.active_v], lu
         if self.check_interference:
-            self.clearance = clearance
-            self.turned += float(motion.sum())
+            self.since += motion_sum
+            self.turned += motion_sum
             if self.turned > REMEASURE_TURN:
                 positions = np.array([problem.data.oMi[j].translation for j in robot.joint_ids])
                 self.diameter, self.turned = _diameter(positions), 0.0
@@ -724,6 +820,9 @@ def track(
                 "an interference-free configuration (links "
                 f"{start_clearance.names[0]} and {start_clearance.names[1]} touch)",
             )
+    compiled = problem.compiled()
+    if compiled is not None:
+        return _track_compiled(problem, compiled, path, q0, q_pin, progress, check_interference)
     tracker = _Tracker(problem, q_pin, q0.copy(), check_interference)
     if tracker.sigma < TRACK_SINGULAR_TOLERANCE:
         raise TrackingError(
@@ -746,6 +845,93 @@ def track(
         if progress is not None:
             progress(t, len(path) - 1)
     return out
+
+
+def _track_compiled(
+    problem: ClosureProblem,
+    compiled: kernel.KernelProblem,
+    path: NDArray[np.float64],
+    q0: NDArray[np.float64],
+    q_pin: NDArray[np.float64],
+    progress: Callable[[int, int], None] | None,
+    check_interference: bool,
+) -> NDArray[np.float64]:
+    """:func:`track` by the compiled tracker (the same algorithm as :class:`_Tracker`)."""
+    robot = problem.robot
+    model, measure_data = problem.model, problem.model.createData()
+    record: list[Clearance] = []
+
+    def clearance(q: NDArray[np.float64]) -> float:
+        pin.forwardKinematics(model, measure_data, q)
+        record.append(robot.interference.clearance_here(model, measure_data))
+        return record[-1].distance
+
+    tracker = kernel.KernelTracker(
+        compiled,
+        q_pin,
+        q0,
+        robot.joint_limits,
+        check_interference,
+        clearance,
+        clearance(q_pin) if check_interference else math.inf,
+        _diameter(robot.joint_positions(q0)),
+        CLEARANCE_MARGIN * robot.knot.scale,
+    )
+    sigma = tracker.state()[0]
+    if sigma < TRACK_SINGULAR_TOLERANCE:
+        raise TrackingError(
+            "J_p is (nearly) singular at q_start", 0, sigma, np.empty((0, robot.n)), q0.copy()
+        )
+    out = np.empty((len(path), robot.n))
+    out[0] = q0
+    rows = np.ascontiguousarray(path)
+    chunk = len(path) if progress is None else 25
+    first = 1
+    while first < len(path):
+        last = min(len(path), first + chunk)
+        stop = tracker.run(rows, first, last, out)
+        if progress is not None:
+            for t in range(first, stop):
+                progress(t, len(path) - 1)
+        if stop < last:
+            code, a, b = tracker.report.tolist()
+            near = record[-1] if record else None
+            reason = _describe_stop(robot, int(code), a, b, near)
+            links = near.names if near is not None and reason.startswith("interference") else None
+            raise TrackingError(
+                reason, stop, tracker.exact_sigma(), out[:stop].copy(), tracker.angles(), links
+            )
+        first = last
+    return out
+
+
+def _describe_stop(
+    robot: KnotManipulator, code: int, a: float, b: float, near: Clearance | None
+) -> str:
+    """The message of a compiled tracker's stop (the same words as :class:`_Tracker`'s)."""
+    if code >= 800:  # near a singularity, with the reason of the last failed step
+        inner = _describe_stop(robot, code - 800, b, 0.0, near)
+        return f"singular: sigma_min / sigma_max of J_p is {a:.3g} and {inner}"
+    if code == 1:
+        return f"singular: sigma_min / sigma_max of J_p would fall to {a:.3g}"
+    if code == 2:
+        return f"singular: det J_p changes sign within the step (sigma_min {a:.3g})"
+    if code == 3 and near is not None:
+        return (
+            f"interference: links {near.names[0]} and {near.names[1]} would touch "
+            f"(capsule distance {near.distance:.3g})"
+        )
+    if code == 4:
+        return f"the corrector did not converge (closure error {a:.3g})"
+    if code == 5:
+        i = int(a)
+        low, high = robot.joint_limits[i]
+        return f"limits: joint {robot.labels[i]} would leave [{low:g}, {high:g}] (at {b:.6g})"
+    if code == 6:
+        return f"a joint would turn {a:.3g} rad in one step"
+    if code == 7:
+        return f"the corrector moved {a:.3g} rad away from the prediction"
+    raise RuntimeError(f"unknown stop code {code} from the compiled tracker")
 
 
 def _diameter(points: NDArray[np.float64]) -> float:

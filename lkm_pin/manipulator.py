@@ -523,6 +523,13 @@ class KnotManipulator:
     ) -> NDArray[np.float64]:
         """Values as one finite number per active joint, or an InputError saying so."""
         count = len(self._active)
+        if (
+            type(values) is np.ndarray
+            and values.dtype == np.float64
+            and values.shape == (count,)
+            and np.isfinite(values).all()
+        ):
+            return values
         array = as_real_array(values)
         if array.shape != (count,) or not np.isfinite(array).all():
             raise InputError(
