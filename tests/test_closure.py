@@ -10,6 +10,9 @@ from lkm_pin import closure
 from lkm_pin.errors import ClosureError, InputError, TrackingError
 from reference import paper_jacobian, poe_reference
 
+# Every test here runs on the compiled kernels and on the Python implementation.
+pytestmark = pytest.mark.usefixtures("backend")
+
 #: The solve must close the loop to this (issue requirement), raw 6D norm.
 CLOSED = 1e-10
 ACTIVE, PASSIVE = [0, 1, 2, 9, 10, 11], [3, 4, 5, 6, 7, 8]

@@ -10,6 +10,9 @@ from lkm_pin import closure
 from lkm_pin.errors import ClosureError, InterferenceError, TrackingError
 from reference import stick_distances
 
+# Every test here runs on the compiled kernels and on the Python implementation.
+pytestmark = pytest.mark.usefixtures("backend")
+
 #: A direction of active motion from home along which links KL and GH collide.
 TOWARD_COLLISION = np.array([0.3, -0.2, 0.25, 0.1, -0.3, 0.2])
 

@@ -1,0 +1,147 @@
+"""The compiled kernels against the Python implementation, call by call.
+
+The Python implementation of :mod:`lkm_pin.closure` is the reference: every
+result of the compiled solve and tracker must equal it (same iterations,
+same stops, same messages, configurations to rounding), and the kernel's
+own model must give the Python model's closure error and derivative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import lkm_pin
+from conftest import kernel_required
+from lkm_pin import catalog, closure, kernel
+from lkm_pin.errors import ClosureError, TrackingError
+
+
+@pytest.fixture(autouse=True)
+def _compiled(monkeypatch):
+    if not kernel.enabled():
+        reason = f"compiled kernels unavailable: {kernel.unavailable_reason()}"
+        if kernel_required():
+            pytest.fail(reason)
+        pytest.skip(reason)
+
+
+def on(robot, use, call):
+    """call() with the kernels on (use=True) or off; its result or the error it raised."""
+    saved = kernel.use
+    kernel.use = use
+    try:
+        return call()
+    except (ClosureError, TrackingError) as error:
+        return error
+    finally:
+        kernel.use = saved
+
+
+def same_outcome(a, b, atol=1e-12):
+    if isinstance(a, Exception) or isinstance(b, Exception):
+        assert type(a) is type(b), (a, b)
+        if isinstance(a, ClosureError):
+            # The same reason; the error and sigma where a failed iteration
+            # stopped may differ by rounding.
+            assert str(a).split(" (after")[0] == str(b).split(" (after")[0]
+            return
+        assert str(a).split(";")[0] == str(b).split(";")[0]
+        if isinstance(a, TrackingError):
+            assert (a.step, a.links) == (b.step, b.links)
+            np.testing.assert_allclose(a.configurations, b.configurations, rtol=0, atol=atol)
+        return
+    np.testing.assert_allclose(a, b, rtol=0, atol=atol)
+
+
+ROBOTS = {
+    "trefoil": lambda: lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL"),
+    "limited, cut at A, link 3 fixed": lambda: lkm_pin.KnotManipulator(
+        lkm_pin.trefoil(), active="ABCJKL", cut="A", fixed_link=3, joint_limits=(-0.6, 0.6)
+    ),
+    "figure-eight": lambda: lkm_pin.KnotManipulator(catalog.get("figure_eight")),
+}
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_kernel_model_gives_the_python_closure_error_and_derivative(name, rng):
+    robot = ROBOTS[name]()
+    problem = closure.closure_problem(robot)
+    compiled = problem.compiled()
+    for _ in range(20):
+        q_pin = robot.to_pinocchio(rng.uniform(-np.pi, np.pi, robot.n))
+        error, derivative = compiled.evaluate(q_pin)
+        pin.computeJointJacobians(robot.model, robot.data, q_pin)
+        robot.constraint_model.calc(robot.model, robot.data, robot.constraint_data)
+        expected = np.asarray(robot.constraint_data.constraint_position_error)
+        scale = robot.knot.scale
+        np.testing.assert_allclose(error, expected, rtol=0, atol=1e-12 * scale)
+        jc = robot.constraint_model.jacobian(robot.model, robot.data, robot.constraint_data)
+        de = pin.Jlog6(robot.constraint_data.c1Mc2.inverse()) @ jc
+        np.testing.assert_allclose(derivative, de, rtol=0, atol=1e-12 * scale)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_compiled_solve_equals_the_python_solve(name, rng):
+    robot = ROBOTS[name]()
+    na = robot.n - 6
+    for scale in (0.05, 0.2, 0.6, 2.0):
+        for _ in range(8):
+            a = rng.uniform(-scale, scale, na)
+            guess = np.zeros(robot.n)
+            guess[robot.passive_columns] = rng.uniform(-0.3, 0.3, 6)
+            for q_guess in (None, guess):
+                ours = on(robot, True, lambda a=a, g=q_guess: closure.solve(robot, a, g))
+                ref = on(robot, False, lambda a=a, g=q_guess: closure.solve(robot, a, g))
+                if isinstance(ref, ClosureError) and "budget" in str(ref):
+                    # 60 iterations of a diverging iteration amplify rounding: the
+                    # failure must agree, not the point it wandered to.
+                    assert isinstance(ours, ClosureError) and "budget" in str(ours)
+                    continue
+                if isinstance(ours, Exception) or isinstance(ref, Exception):
+                    same_outcome(ours, ref)
+                    continue
+                same_outcome(ours.q, ref.q, atol=1e-12)
+                assert ours.iterations == ref.iterations
+                assert ours.violations == ref.violations
+                assert ours.smallest_singular_value == pytest.approx(
+                    ref.smallest_singular_value, rel=1e-9
+                )
+
+
+def line(target, rows):
+    return np.linspace(0.0, 1.0, rows)[:, None] * np.asarray(target)[None, :]
+
+
+@pytest.mark.parametrize("rows", [2, 7, 41, 301])
+@pytest.mark.parametrize("interference", [True, False])
+def test_compiled_track_equals_the_python_track(paper_robot, rows, interference):
+    # Towards a contact of GH and KL (with interference checks) and beyond it a
+    # singularity (without): both stops, at every resolution.
+    path = line([0.3, -0.2, 0.25, 0.1, -0.3, 0.2], rows)
+    call = lambda: paper_robot.track(path, check_interference=interference)  # noqa: E731
+    ours, ref = on(paper_robot, True, call), on(paper_robot, False, call)
+    assert isinstance(ref, TrackingError)
+    same_outcome(ours, ref)
+
+
+def test_compiled_track_equals_the_python_track_on_a_loop_and_at_limits():
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL", joint_limits=(-0.2, 0.2))
+    demo = closure.demo_path(robot, 120)
+    for path in (demo * 0.5, demo * 1.5):  # within the limits, then against them
+        call = lambda p=path: robot.track(p)  # noqa: E731
+        same_outcome(on(robot, True, call), on(robot, False, call))
+    assert isinstance(on(robot, True, lambda: robot.track(demo * 1.5)), TrackingError)
+
+
+def test_compiled_track_reports_progress_of_every_row(paper_robot):
+    seen = []
+    path = line([0.05, 0.0, 0.05, 0.0, -0.05, 0.0], 60)
+    saved = kernel.use
+    kernel.use = True
+    try:
+        closure.track(paper_robot, path, progress=lambda t, total: seen.append((t, total)))
+    finally:
+        kernel.use = saved
+    assert seen == [(t, 59) for t in range(1, 60)]
