@@ -14,6 +14,8 @@ closed configuration exists), it reports the median time of:
 * one ``track`` step (a 1000-row path, time per row) and the whole 1000 rows;
 * the velocity analysis (``joint_rates``) at home.
 
+The solve and the tracker are timed on the compiled kernels (the default when
+built) and on the Python implementation (``lkm_pin.kernel.use = False``).
 Ratios are of medians measured in this run; iteration counts are means.
 """
 
@@ -28,13 +30,28 @@ from scipy.optimize import least_squares
 from timing import median_time
 
 import lkm_pin
-from lkm_pin import closure
+from lkm_pin import closure, kernel
+
+
+def python_implementation(fn):  # type: ignore[no-untyped-def]
+    """fn run with the compiled kernels switched off."""
+
+    def run() -> object:
+        kernel.use = False
+        try:
+            return fn()
+        finally:
+            kernel.use = True
+
+    return run
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--samples", type=int, default=200)
     args = parser.parse_args()
+    if not kernel.enabled():
+        raise SystemExit(f"the compiled kernels are not in use: {kernel.unavailable_reason()}")
 
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
     model, data = robot.model, robot.data
@@ -71,6 +88,9 @@ def main() -> None:
     t_solve = statistics.median(
         median_time(lambda a=a: robot.solve_closure(a), 5) for a in compared
     )
+    t_solve_py = statistics.median(
+        median_time(python_implementation(lambda a=a: robot.solve_closure(a)), 5) for a in compared
+    )
 
     # (a) scipy least_squares on the same residual, same start
     def scipy_solve(a: np.ndarray) -> object:
@@ -95,6 +115,7 @@ def main() -> None:
     path = np.linspace(0.0, 1.0, 1001)[:, None] * target
     t_track = median_time(lambda: robot.track(path), 5)
     t_free = median_time(lambda: robot.track(path, check_interference=False), 5)
+    t_track_py = median_time(python_implementation(lambda: robot.track(path)), 3)
 
     # velocity analysis
     t_rates = median_time(lambda: robot.joint_rates(np.arange(1.0, 7.0)), 2000)
@@ -104,6 +125,9 @@ def main() -> None:
     print(
         f"{'solve_closure':34}{t_solve * 1e6:10.1f}us{t_solve / t_bare:11.1f}x   "
         f"{np.mean(iterations):.2f} iterations"
+    )
+    print(
+        f"{'  the same in Python':34}{t_solve_py * 1e6:10.1f}us{t_solve_py / t_bare:11.1f}x"
     )
     print(
         f"{'scipy least_squares (2-point)':34}{t_scipy * 1e6:10.1f}us{t_scipy / t_bare:11.1f}x   "
@@ -116,6 +140,10 @@ def main() -> None:
     print(
         f"{'  the same without interference':34}{t_free / 1000 * 1e6:10.1f}us"
         f"{t_free / 1000 / t_bare:11.1f}x   whole path {t_free * 1e3:.1f} ms"
+    )
+    print(
+        f"{'  the same in Python':34}{t_track_py / 1000 * 1e6:10.1f}us"
+        f"{t_track_py / 1000 / t_bare:11.1f}x   whole path {t_track_py * 1e3:.1f} ms"
     )
     print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
     print(

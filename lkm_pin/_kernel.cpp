@@ -61,6 +61,10 @@ struct Problem {
   Mat6x jc, de;                      // constraint Jacobian, derivative of the error
   VecX step;
   double raw = 0.0, merit = 0.0;
+  // Buffers bound by lkm_problem_bind (owned by kernel.py).
+  const double* home = nullptr;
+  double *actives = nullptr, *q = nullptr, *angles = nullptr, *matrix = nullptr, *info = nullptr;
+  std::vector<int> passive_loop, active_loop;
 
   Mat6x home_tangent;  // d q_p / d q_a at home (6 x na), empty if J_p is singular there
   bool home_tangent_known = false;
@@ -447,53 +451,72 @@ LKM_API void lkm_evaluate(void* handle, const double* q, double* error, double* 
       p.derivative();
 }
 
-// Newton closure solve from q (in/out); angles (loop order, in/out) follow.
-// info: iterations, raw error, normalised error, sigma_min / sigma_max of the
-// normalised J_p at the returned iterate. Returns 0 converged, 1 budget ran
-// out, 2 no step reduces the error.
-LKM_API int lkm_solve(void* handle, double* q, double* angles, const int* passive_loop, int max_iterations,
-              double* info) {
+// Certified lower bound on sigma_min / sigma_max of m: 1 / (|m|_F |m^-1|_F), as
+// |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is not invertible.
+double sigma_ratio_bound(const Mat6& m) {
+  Eigen::FullPivLU<Mat6> lu(m);
+  if (!lu.isInvertible()) return 0.0;
+  return 1.0 / (m.norm() * lu.inverse().norm());
+}
+
+// Newton closure solve from the bound q and angles buffers (updated in place).
+// info: iterations, raw error, normalised error, a certified lower bound on
+// sigma_min / sigma_max of the normalised J_p at the returned iterate, which
+// goes to the matrix buffer (6 x 6, row-major). Returns 0 converged, 1 budget
+// ran out, 2 no step reduces the error.
+LKM_API int lkm_solve(void* handle, int max_iterations) {
   Problem& p = *static_cast<Problem*>(handle);
-  VecX qv = Eigen::Map<const VecX>(q, p.model.nq);
-  const std::vector<int> ploop(passive_loop, passive_loop + 6);
-  const int it = newton(p, qv, angles, ploop, max_iterations, false);
-  Eigen::Map<VecX>(q, p.model.nq) = qv;
+  VecX qv = Eigen::Map<const VecX>(p.q, p.model.nq);
+  const int it = newton(p, qv, p.angles, p.passive_loop, max_iterations, false);
+  Eigen::Map<VecX>(p.q, p.model.nq) = qv;
   p.jc.setZero();
   p.cm.jacobian(p.model, p.data, p.cd, p.jc);  // Jlog6 is the identity within tolerance
-  info[0] = it < 0 ? -1 - it : it;
-  info[1] = p.raw;
-  info[2] = p.merit;
-  info[3] = sigma_ratio(p.paper_passive(p.passive_columns(p.jc)));
+  const Mat6 m = p.paper_passive(p.passive_columns(p.jc));
+  Eigen::Map<Eigen::Matrix<double, 6, 6, Eigen::RowMajor>>(p.matrix) = m;
+  p.info[0] = it < 0 ? -1 - it : it;
+  p.info[1] = p.raw;
+  p.info[2] = p.merit;
+  p.info[3] = sigma_ratio_bound(m);
   if (p.converged()) return 0;
   return it < 0 ? 2 : 1;
 }
 
 // The closure solve from home (closure.py: solve with q_guess None): Newton
 // from the first-order prediction of the home tangent, and from home itself
-// if that fails. home (nq), actives (na) in; q (nq), angles (n) out; info and
-// the status as lkm_solve's, iterations those of both attempts.
-LKM_API int lkm_solve_from_home(void* handle, const double* home, const double* actives,
-                                double* q, double* angles, const int* passive_loop,
-                                const int* active_loop, int max_iterations, double* info) {
+// if that fails. Reads the actives buffer; results as lkm_solve's, the
+// iterations those of both attempts.
+LKM_API int lkm_solve_from_home(void* handle, int max_iterations) {
   Problem& p = *static_cast<Problem*>(handle);
   const int n = int(p.joint_ids.size()), na = n - 6, nq = p.model.nq;
-  const VecX home_q = Eigen::Map<const VecX>(home, nq);
-  const VecX a = Eigen::Map<const VecX>(actives, na);
+  const VecX home_q = Eigen::Map<const VecX>(p.home, nq);
+  const VecX a = Eigen::Map<const VecX>(p.actives, na);
   const Mat6x& tangent = p.tangent_at_home(home_q);
   int status = 1, total = 0;
   for (int attempt = tangent.cols() ? 0 : 1; attempt < 2; ++attempt) {
     const Vec6 predicted = attempt == 0 ? Vec6(tangent * a) : Vec6(Vec6::Zero());
-    Eigen::Map<VecX> qv(q, nq);
-    qv = p.integrate(home_q, predicted, &a);
-    for (int i = 0; i < n; ++i) angles[i] = 0.0;
-    for (int k = 0; k < na; ++k) angles[active_loop[k]] = a[k];
-    for (int k = 0; k < 6; ++k) angles[passive_loop[k]] = predicted[k];
-    status = lkm_solve(handle, q, angles, passive_loop, max_iterations - total, info);
-    total += int(info[0]);
+    Eigen::Map<VecX>(p.q, nq) = p.integrate(home_q, predicted, &a);
+    for (int i = 0; i < n; ++i) p.angles[i] = 0.0;
+    for (int k = 0; k < na; ++k) p.angles[p.active_loop[k]] = a[k];
+    for (int k = 0; k < 6; ++k) p.angles[p.passive_loop[k]] = predicted[k];
+    status = lkm_solve(handle, max_iterations - total);
+    total += int(p.info[0]);
     if (status == 0 || total >= max_iterations) break;
   }
-  info[0] = total;
+  p.info[0] = total;
   return status;
+}
+
+// Buffers for lkm_solve and lkm_solve_from_home: home (nq), actives (n - 6),
+// q (nq), angles (n), matrix (36), info (4); passive (6) and active (n - 6)
+// joints in loop order.
+LKM_API void lkm_problem_bind(void* handle, const double* home, double* actives, double* q,
+                              double* angles, double* matrix, double* info,
+                              const int* passive_loop, const int* active_loop) {
+  Problem& p = *static_cast<Problem*>(handle);
+  const int n = int(p.joint_ids.size());
+  p.home = home, p.actives = actives, p.q = q, p.angles = angles, p.matrix = matrix, p.info = info;
+  p.passive_loop.assign(passive_loop, passive_loop + 6);
+  p.active_loop.assign(active_loop, active_loop + n - 6);
 }
 
 LKM_API void* lkm_tracker_new(void* handle, const double* q_pin, const double* angles, const double* low,

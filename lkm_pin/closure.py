@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING
 
 import eigenpy
@@ -104,7 +105,8 @@ class ClosureResult:
         q: All joint angles in loop order [rad].
         iterations: Newton / LM iterations used.
         error_norm: Norm of the 6D closure error at q (raw, linear part in length units).
-        smallest_singular_value: sigma_min / sigma_max of the normalised J_p at q.
+        passive_jacobian: A matrix with the singular values of the paper's
+            length-normalised J_p at q (see :meth:`ClosureProblem.paper_passive`).
         violations: Joints outside their limits ("D=1.2 not in [-0.5, 1]"); only
             :func:`assembly_modes` with ``within_limits=False`` returns such results.
     """
@@ -112,8 +114,13 @@ class ClosureResult:
     q: NDArray[np.float64]
     iterations: int
     error_norm: float
-    smallest_singular_value: float
+    passive_jacobian: NDArray[np.float64]
     violations: tuple[str, ...] = ()
+
+    @cached_property
+    def smallest_singular_value(self) -> float:
+        """sigma_min / sigma_max of the normalised J_p at q (an SVD, on first use)."""
+        return _sigma_ratio(self.passive_jacobian)
 
     @property
     def within_limits(self) -> bool:
@@ -398,53 +405,54 @@ def solve(
     actives = _check_active_angles(robot, active_angles)
     problem = closure_problem(robot)
     compiled = problem.compiled()
-    if q_guess is None:
-        if compiled is not None:
-            _, q_pin, angles, iterations, raw, merit, sigma = compiled.solve_from_home(
-                actives, max_iterations
-            )
-            out = _Newton(q_pin, angles, iterations, raw, merit)
+    bound = 0.0  # a certified lower bound on sigma_min / sigma_max of J_p, if known
+    if compiled is not None:
+        if q_guess is None:
+            compiled.solve_from_home(actives, max_iterations)
         else:
-            out = _newton_from_home(problem, actives, max_iterations)
+            start = robot.check_configuration(q_guess).copy()
+            start[problem.active] = actives
+            compiled.solve(robot.to_pinocchio(start), start, max_iterations)
+        count, raw, merit, bound = compiled.info.tolist()
+        iterations, angles, matrix = int(count), compiled.angles.copy(), compiled.matrix.copy()
     else:
-        angles = robot.check_configuration(q_guess).copy()
-        angles[problem.active] = actives
-        q_pin = robot.to_pinocchio(angles)
-        if compiled is not None:
-            _, iterations, raw, merit, sigma = compiled.solve(q_pin, angles, max_iterations)
-            out = _Newton(q_pin, angles, iterations, raw, merit)
+        if q_guess is None:
+            out = _newton_from_home(problem, actives, max_iterations)
         else:
-            out = _newton(problem, q_pin, angles, max_iterations)
-    if compiled is None:
+            start = robot.check_configuration(q_guess).copy()
+            start[problem.active] = actives
+            out = _newton(problem, robot.to_pinocchio(start), start, max_iterations)
+        iterations, raw, merit, angles = out.iterations, out.raw, out.merit, out.angles
         # At the returned iterate the kinematics are current; within the tolerance of
         # closure Jlog6 is the identity, so J_c alone gives the singular values.
         jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
-        sigma = _sigma_ratio(problem.paper_passive(jc[:, problem.passive_v]))
-    if not _converged(out.raw, out.merit, problem.raw_tolerance):
+        matrix = problem.paper_passive(jc[:, problem.passive_v])
+    if not _converged(raw, merit, problem.raw_tolerance):
         reason = (
             "the iteration budget ran out"
-            if out.iterations >= max_iterations
+            if iterations >= max_iterations
             else "no step reduces the closure error (the active angles may be unreachable "
             "from this guess, or unreachable at all)"
         )
-        raise ClosureError(reason, out.iterations, out.raw, sigma)
-    if sigma <= SINGULAR_TOLERANCE:
+        raise ClosureError(reason, iterations, raw, _sigma_ratio(matrix))
+    # The SVD is needed only when the bound does not already show J_p regular.
+    if bound <= SINGULAR_TOLERANCE and (sigma := _sigma_ratio(matrix)) <= SINGULAR_TOLERANCE:
         raise ClosureError(
             f"the passive Jacobian J_p of {robot.active} is singular at the solution",
-            out.iterations,
-            out.raw,
+            iterations,
+            raw,
             sigma,
         )
-    violations = tuple(robot.limit_violations(out.angles)) if problem.limited else ()
+    violations = tuple(robot.limit_violations(angles)) if problem.limited else ()
     if violations and check_limits:
         raise ClosureError(
             "the closed configuration violates joint limits: " + ", ".join(violations),
-            out.iterations,
-            out.raw,
-            sigma,
-            configuration=out.angles,
+            iterations,
+            raw,
+            _sigma_ratio(matrix),
+            configuration=angles,
         )
-    return ClosureResult(out.angles, out.iterations, out.raw, sigma, violations)
+    return ClosureResult(angles, iterations, raw, matrix, violations)
 
 
 def compute_singularity(robot: KnotManipulator, q: ArrayLike | None = None) -> SingularityReport:
@@ -542,9 +550,7 @@ def assembly_modes(
             continue
         violations = tuple(robot.limit_violations(q))
         found.append(
-            ClosureResult(
-                q, result.iterations, result.error_norm, result.smallest_singular_value, violations
-            )
+            ClosureResult(q, result.iterations, result.error_norm, result.passive_jacobian, violations)
         )
     found.sort(key=lambda m: float(np.linalg.norm(m.q)))
     return [m for m in found if m.within_limits] if within_limits else found

@@ -43,8 +43,9 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "lkm_problem_free": (None, [_P]),
     "lkm_problem_nq": (_I, [_P]),
     "lkm_evaluate": (None, [_P, _P, _P, _P]),
-    "lkm_solve": (_I, [_P, _P, _P, _P, _I, _P]),
-    "lkm_solve_from_home": (_I, [_P, _P, _P, _P, _P, _P, _P, _I, _P]),
+    "lkm_problem_bind": (None, [_P, _P, _P, _P, _P, _P, _P, _P, _P]),
+    "lkm_solve": (_I, [_P, _I]),
+    "lkm_solve_from_home": (_I, [_P, _I]),
     "lkm_tracker_new": (_P, [_P, _P, _P, _P, _P, _P, _P, _I, CLEARANCE_CALLBACK, _D, _D, _D]),
     "lkm_tracker_free": (None, [_P]),
     "lkm_tracker_state": (None, [_P, _P]),
@@ -159,16 +160,22 @@ class KernelProblem:
             _address(self._settings),
         )
         self.nq, self.nv = model.nq, model.nv
-        self._info = np.zeros(4)
-        self._info_address = _address(self._info)
-        self._passive_address = _address(self.passive_loop)
-        self._active_address = _address(self.active_loop)
+        # The solver's buffers, read and written by lkm_solve / lkm_solve_from_home.
         self._home = np.ascontiguousarray(problem.home, dtype=float)
-        self._home_address = _address(self._home)
-        # Buffers of solve_from_home, passed by address.
-        self._a, self._q, self._angles = np.zeros(self.n - 6), np.zeros(self.nq), np.zeros(self.n)
-        self._a_address, self._q_address = _address(self._a), _address(self._q)
-        self._angles_address = _address(self._angles)
+        self.actives, self.q, self.angles = np.zeros(self.n - 6), np.zeros(self.nq), np.zeros(self.n)
+        #: After a solve: the normalised J_p (6 x 6) at the returned iterate.
+        self.matrix = np.zeros((6, 6))
+        #: After a solve: iterations, raw error, normalised error, and a certified
+        #: lower bound on sigma_min / sigma_max of :attr:`matrix` (1 / (|m|_F |m^-1|_F)).
+        self.info = np.zeros(4)
+        library.lkm_problem_bind(
+            self.handle,
+            *map(_address, (self._home, self.actives, self.q, self.angles, self.matrix, self.info)),
+            _address(self.passive_loop),
+            _address(self.active_loop),
+        )
+        self._solve = library.lkm_solve
+        self._solve_from_home = library.lkm_solve_from_home
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)
@@ -187,46 +194,21 @@ class KernelProblem:
 
     def solve(
         self, q_pin: NDArray[np.float64], angles: NDArray[np.float64], max_iterations: int
-    ) -> tuple[int, int, float, float, float]:
-        """Damped Newton from q_pin; q_pin and angles (contiguous float arrays) are updated.
+    ) -> int:
+        """Damped Newton from q_pin and its loop angles; the results are in the buffers.
 
-        Returns (status, iterations, raw error, normalised error, sigma ratio),
-        status 0 converged, 1 budget ran out, 2 no step reduces the error.
+        Returns 0 converged, 1 budget ran out, 2 no step reduces the error;
+        :attr:`q`, :attr:`angles`, :attr:`matrix` and :attr:`info` hold the
+        returned iterate.
         """
-        status = self._lib.lkm_solve(
-            self.handle,
-            q_pin.ctypes.data,
-            angles.ctypes.data,
-            self._passive_address,
-            max_iterations,
-            self._info_address,
-        )
-        info = self._info
-        return int(status), int(info[0]), float(info[1]), float(info[2]), float(info[3])
+        self.q[:] = q_pin
+        self.angles[:] = angles
+        return int(self._solve(self.handle, max_iterations))
 
-
-    def solve_from_home(
-        self, actives: NDArray[np.float64], max_iterations: int
-    ) -> tuple[int, NDArray[np.float64], NDArray[np.float64], int, float, float, float]:
-        """The closure solve from home (see :func:`lkm_pin.closure.solve`).
-
-        Returns (status, q_pin, angles, iterations, raw error, normalised
-        error, sigma ratio), status as :meth:`solve`'s.
-        """
-        self._a[:] = actives
-        status = self._lib.lkm_solve_from_home(
-            self.handle,
-            self._home_address,
-            self._a_address,
-            self._q_address,
-            self._angles_address,
-            self._passive_address,
-            self._active_address,
-            max_iterations,
-            self._info_address,
-        )
-        iterations, raw, merit, sigma = self._info.tolist()
-        return status, self._q.copy(), self._angles.copy(), int(iterations), raw, merit, sigma
+    def solve_from_home(self, actives: NDArray[np.float64], max_iterations: int) -> int:
+        """The closure solve from home (see :func:`lkm_pin.closure.solve`), as :meth:`solve`."""
+        self.actives[:] = actives
+        return int(self._solve_from_home(self.handle, max_iterations))
 
 
 class KernelTracker:

@@ -619,9 +619,7 @@ class KnotManipulator:
 
         See :func:`lkm_pin.closure.solve`.
         """
-        from .closure import solve
-
-        return solve(self, active_angles, q_guess).q
+        return closure.solve(self, active_angles, q_guess).q
 
     def assembly_modes(
         self, active_angles: ArrayLike, starts: int = 256, seed: int = 0, within_limits: bool = True
@@ -864,3 +862,7 @@ def _nearest_joints(n: int, fixed_link: int) -> tuple[int, ...]:
     forward = [(fixed_link + t) % n for t in range((count + 1) // 2)]
     backward = [(fixed_link - 1 - t) % n for t in range(count // 2)]
     return tuple(sorted(forward + backward))
+
+
+# At the end: lkm_pin.closure imports this module.
+from . import closure  # noqa: E402
