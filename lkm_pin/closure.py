@@ -206,6 +206,8 @@ class ClosureProblem:
 
     def compiled(self) -> kernel.KernelProblem | None:
         """The compiled twin of this problem, or None when the kernels are not in use."""
+        if self._kernel is not None and kernel.use:
+            return self._kernel
         if not kernel.enabled():
             return None
         if self._kernel is None:
@@ -402,13 +404,60 @@ def solve(
             is singular at the solution, or if the solution violates the
             joint limits (the configuration is in ``.configuration``).
     """
+    return ClosureResult(*_solve(robot, active_angles, q_guess, max_iterations, check_limits))
+
+
+def solve_angles(
+    robot: KnotManipulator, active_angles: ArrayLike, q_guess: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """The configuration of :func:`solve`'s result alone (without building the result).
+
+    The common case, a float array from home on the compiled kernels, takes a
+    short path: a solution that converged, with J_p certified regular and no
+    joint limits to check, is returned at once. Anything else (including
+    input that is not finite, which does not converge) goes through
+    :func:`solve`'s full checks, and raises as it does.
+    """
+    problem = robot._closure_problem
+    if (
+        q_guess is None
+        and problem is not None
+        and problem._kernel is not None
+        and kernel.use
+        and problem.passive is robot.passive_columns
+        and not problem.limited
+        and type(active_angles) is np.ndarray
+        and active_angles.dtype == np.float64
+        and active_angles.shape == problem._kernel.actives.shape
+    ):
+        compiled = problem._kernel
+        compiled.actives[:] = active_angles
+        if (
+            compiled._solve_from_home(compiled.handle, MAX_ITERATIONS) == 0
+            and compiled.info[3] > SINGULAR_TOLERANCE
+        ):
+            return compiled.angles.copy()
+    return _solve(robot, active_angles, q_guess, MAX_ITERATIONS, True)[0]
+
+
+def _solve(
+    robot: KnotManipulator,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None,
+    max_iterations: int,
+    check_limits: bool,
+) -> tuple[NDArray[np.float64], int, float, NDArray[np.float64], tuple[str, ...]]:
+    """:func:`solve`: the fields of its ClosureResult."""
     actives = _check_active_angles(robot, active_angles)
-    problem = closure_problem(robot)
+    problem = robot._closure_problem
+    if problem is None or problem.passive is not robot.passive_columns:
+        problem = closure_problem(robot)
     compiled = problem.compiled()
     bound = 0.0  # a certified lower bound on sigma_min / sigma_max of J_p, if known
     if compiled is not None:
         if q_guess is None:
-            compiled.solve_from_home(actives, max_iterations)
+            compiled.actives[:] = actives
+            compiled._solve_from_home(compiled.handle, max_iterations)
         else:
             start = robot.check_configuration(q_guess).copy()
             start[problem.active] = actives
@@ -452,7 +501,7 @@ def solve(
             _sigma_ratio(matrix),
             configuration=angles,
         )
-    return ClosureResult(angles, iterations, raw, matrix, violations)
+    return angles, iterations, raw, matrix, violations
 
 
 def compute_singularity(robot: KnotManipulator, q: ArrayLike | None = None) -> SingularityReport:

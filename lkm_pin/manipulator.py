@@ -527,7 +527,7 @@ class KnotManipulator:
             type(values) is np.ndarray
             and values.dtype == np.float64
             and values.shape == (count,)
-            and np.isfinite(values).all()
+            and math.isfinite(values @ values)  # else the exact check below decides
         ):
             return values
         array = as_real_array(values)
@@ -619,7 +619,7 @@ class KnotManipulator:
 
         See :func:`lkm_pin.closure.solve`.
         """
-        return closure.solve(self, active_angles, q_guess).q
+        return closure.solve_angles(self, active_angles, q_guess)
 
     def assembly_modes(
         self, active_angles: ArrayLike, starts: int = 256, seed: int = 0, within_limits: bool = True

@@ -145,3 +145,20 @@ def test_compiled_track_reports_progress_of_every_row(paper_robot):
     finally:
         kernel.use = saved
     assert seen == [(t, 59) for t in range(1, 60)]
+
+
+@pytest.mark.parametrize("limits", [None, (-0.15, 0.15)])
+def test_solve_closure_short_path_agrees_with_solve(limits, rng):
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL", joint_limits=limits)
+    inputs = [rng.uniform(-s, s, 6) for s in (0.05, 0.2, 0.8, 3.0) for _ in range(10)]
+    inputs += [np.array([0.1, np.nan, 0, 0, 0, 0]), np.array([np.inf, 0, 0, 0, 0, 0])]
+    inputs += [[0.1] * 6, np.zeros(6, dtype=np.float32) + 0.1, np.full(5, 0.1)]
+    for a in inputs:
+        try:
+            expected = closure.solve(robot, a).q
+        except lkm_pin.LKMError as error:
+            with pytest.raises(type(error)) as raised:
+                robot.solve_closure(a)
+            assert str(raised.value).split(" (after")[0] == str(error).split(" (after")[0]
+            continue
+        np.testing.assert_array_equal(robot.solve_closure(a), expected)
