@@ -39,7 +39,7 @@ def _extensions() -> list[Extension]:
             optional=True,
             extra_compile_args=[
                 "-std=c++17",
-                "-O2",
+                "-O3",
                 "-g0",
                 "-DNDEBUG",
                 "-fvisibility=hidden",

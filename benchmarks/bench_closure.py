@@ -9,8 +9,10 @@ closed configuration exists), it reports the median time of:
   the same residual (the 6D closure error as a function of the passive angles,
   evaluated with Pinocchio's forward kinematics and the constraint), from the
   same start, with its default 2-point Jacobian and xtol = ftol = gtol = 1e-14,
-  and (b) the bare Pinocchio calls of one Newton iteration
+  and (b) the bare Pinocchio calls of one Newton iteration, made from Python
   (computeJointJacobians, the constraint's calc with log6, getConstraintJacobian, Jlog6);
+  solve_closure starts from home moved along its tangent (the first-order
+  prediction), so scipy is also timed from that start;
 * one ``track`` step (a 1000-row path, time per row) and the whole 1000 rows;
 * the velocity analysis (``joint_rates``) at home.
 
@@ -34,7 +36,7 @@ from lkm_pin import closure, kernel
 
 
 def python_implementation(fn):  # type: ignore[no-untyped-def]
-    """fn run with the compiled kernels switched off."""
+    """Fn run with the compiled kernels switched off."""
 
     def run() -> object:
         kernel.use = False
@@ -93,7 +95,9 @@ def main() -> None:
     )
 
     # (a) scipy least_squares on the same residual, same start
-    def scipy_solve(a: np.ndarray) -> object:
+    tangent = closure.closure_problem(robot).home_tangent()
+
+    def scipy_solve(a: np.ndarray, predicted: bool = False) -> object:
         q = np.zeros(12)
         q[robot.active_columns] = a
 
@@ -103,12 +107,18 @@ def main() -> None:
             cm.calc(model, data, cd)
             return np.array(cd.constraint_position_error)
 
-        return least_squares(residual, np.zeros(6), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        start = tangent @ a if predicted else np.zeros(6)
+        return least_squares(residual, start, xtol=1e-14, ftol=1e-14, gtol=1e-14)
 
     scipy_runs = [scipy_solve(a) for a in inputs]
     scipy_nfev = float(np.mean([r.nfev for r in scipy_runs]))
     scipy_err = max(float(np.linalg.norm(r.fun)) for r in scipy_runs)
     t_scipy = statistics.median(median_time(lambda a=a: scipy_solve(a), 1) for a in compared)
+    # The same from the first-order prediction solve_closure itself starts from.
+    predicted_nfev = float(np.mean([scipy_solve(a, True).nfev for a in inputs]))
+    t_scipy_predicted = statistics.median(
+        median_time(lambda a=a: scipy_solve(a, True), 1) for a in compared
+    )
 
     # tracking: 1000 rows from home towards a reachable input
     target = inputs[int(np.argmax([np.abs(a).max() for a in inputs]))] * 0.5
@@ -126,12 +136,14 @@ def main() -> None:
         f"{'solve_closure':34}{t_solve * 1e6:10.1f}us{t_solve / t_bare:11.1f}x   "
         f"{np.mean(iterations):.2f} iterations"
     )
-    print(
-        f"{'  the same in Python':34}{t_solve_py * 1e6:10.1f}us{t_solve_py / t_bare:11.1f}x"
-    )
+    print(f"{'  the same in Python':34}{t_solve_py * 1e6:10.1f}us{t_solve_py / t_bare:11.1f}x")
     print(
         f"{'scipy least_squares (2-point)':34}{t_scipy * 1e6:10.1f}us{t_scipy / t_bare:11.1f}x   "
         f"{scipy_nfev:.1f} evaluations, final error <= {scipy_err:.1e}"
+    )
+    print(
+        f"{'  the same from the prediction':34}{t_scipy_predicted * 1e6:10.1f}us"
+        f"{t_scipy_predicted / t_bare:11.1f}x   {predicted_nfev:.1f} evaluations"
     )
     print(
         f"{'track, per row (1000 rows)':34}{t_track / 1000 * 1e6:10.1f}us"
@@ -147,7 +159,8 @@ def main() -> None:
     )
     print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
     print(
-        f"solve_closure is {t_scipy / t_solve:.0f}x faster than scipy least_squares, and "
+        f"solve_closure is {t_scipy / t_solve:.0f}x faster than scipy least_squares from home "
+        f"({t_scipy_predicted / t_solve:.0f}x from the prediction), and "
         f"{t_solve / t_bare:.1f}x the bare calls of one iteration "
         f"({t_solve / t_bare / np.mean(iterations):.1f}x per iteration)"
     )

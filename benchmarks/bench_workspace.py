@@ -2,7 +2,8 @@
 
 Run: python benchmarks/bench_workspace.py [--samples N]
 
-Prints samples per second for each setting, measured in this run, and ratios to
+Prints samples per second for each setting (the median of --repeat runs),
+measured in this run, and ratios to
 the serial run without interference checking. The same seed is used throughout,
 so every setting does the same samples (the results are checked to agree).
 """
@@ -10,6 +11,7 @@ so every setting does the same samples (the results are checked to agree).
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -23,38 +25,41 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--samples", type=int, default=400)
     parser.add_argument("--range", type=float, default=0.3)
+    parser.add_argument("--repeat", type=int, default=3)
     args = parser.parse_args()
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    # Untimed: first-use costs (imports of the summary's hull, the solver's set-up).
+    workspace.sample(robot, 4, args.range, seed=1, progress=False)
     rates: dict[str, float] = {}
+
+    def run(check: bool, workers: int) -> workspace.WorkspaceResult:
+        if workers == 1:
+            return workspace.sample(
+                robot, args.samples, args.range, seed=0, check_interference=check, progress=False
+            )
+        with ProcessPoolExecutor(workers) as pool:
+            return workspace.sample(
+                robot,
+                args.samples,
+                args.range,
+                seed=0,
+                executor=pool,
+                check_interference=check,
+                progress=False,
+            )
+
     results = {}
     for check in (False, True):
         for workers in (1, 2):
             label = f"{'with' if check else 'without'} interference, {workers} process" + (
                 "es" if workers > 1 else ""
             )
-            start = time.perf_counter()
-            if workers == 1:
-                result = workspace.sample(
-                    robot,
-                    args.samples,
-                    args.range,
-                    seed=0,
-                    check_interference=check,
-                    progress=False,
-                )
-            else:
-                with ProcessPoolExecutor(workers) as pool:
-                    result = workspace.sample(
-                        robot,
-                        args.samples,
-                        args.range,
-                        seed=0,
-                        executor=pool,
-                        check_interference=check,
-                        progress=False,
-                    )
-            elapsed = time.perf_counter() - start
-            rates[label] = args.samples / elapsed
+            times = []
+            for _ in range(args.repeat):
+                start = time.perf_counter()
+                result = run(check, workers)
+                times.append(time.perf_counter() - start)
+            rates[label] = args.samples / statistics.median(times)
             results[(check, workers)] = result
     for check in (False, True):
         assert results[(check, 1)].reasons == results[(check, 2)].reasons

@@ -191,7 +191,7 @@ class ClosureProblem:
         self._home_tangent: NDArray[np.float64] | None = None
 
     def home_tangent(self) -> NDArray[np.float64] | None:
-        """d q_p / d q_a at home (Eq. 10, 6 x (n - 6)), or None if J_p is singular there.
+        """D q_p / d q_a at home (Eq. 10, 6 x (n - 6)), or None if J_p is singular there.
 
         Computed once; it gives :func:`solve` its first-order start from home.
         """
@@ -260,7 +260,7 @@ def closure_problem(robot: KnotManipulator) -> ClosureProblem:
 
 
 def _kernel_settings(raw_tolerance: float) -> tuple[float, ...]:
-    """This module's constants, in the order lkm_pin/_kernel.cpp reads them."""
+    """The constants above, in the order lkm_pin/_kernel.cpp reads them (its Settings)."""
     return (
         raw_tolerance,
         SOLVE_TOLERANCE,
@@ -356,7 +356,9 @@ def _newton(
     return _Newton(q_pin, angles, iterations, raw, merit)
 
 
-def _newton_from_home(problem: ClosureProblem, actives: NDArray[np.float64], budget: int) -> _Newton:
+def _newton_from_home(
+    problem: ClosureProblem, actives: NDArray[np.float64], budget: int
+) -> _Newton:
     """Newton from home moved along its tangent by the actives, or from home if that fails."""
     tangent = problem.home_tangent()
     starts = [np.zeros(6)] if tangent is None else [tangent @ actives, np.zeros(6)]
@@ -599,7 +601,9 @@ def assembly_modes(
             continue
         violations = tuple(robot.limit_violations(q))
         found.append(
-            ClosureResult(q, result.iterations, result.error_norm, result.passive_jacobian, violations)
+            ClosureResult(
+                q, result.iterations, result.error_norm, result.passive_jacobian, violations
+            )
         )
     found.sort(key=lambda m: float(np.linalg.norm(m.q)))
     return [m for m in found if m.within_limits] if within_limits else found

@@ -130,7 +130,9 @@ class KernelProblem:
             types[i - 1] = _JOINT_TYPES[name]
             axes[i - 1] = np.asarray(data.joints[i].S).reshape(6)[3:]  # motion subspace (lin; ang)
         parents = np.array(model.parents[1:], dtype=np.intc)
-        placements = np.array([_se3_array(model.jointPlacements[i]) for i in range(1, model.njoints)])
+        placements = np.array(
+            [_se3_array(model.jointPlacements[i]) for i in range(1, model.njoints)]
+        )
         cm = problem.cm
         robot = problem.robot
         self.n = robot.n
@@ -162,7 +164,11 @@ class KernelProblem:
         self.nq, self.nv = model.nq, model.nv
         # The solver's buffers, read and written by lkm_solve / lkm_solve_from_home.
         self._home = np.ascontiguousarray(problem.home, dtype=float)
-        self.actives, self.q, self.angles = np.zeros(self.n - 6), np.zeros(self.nq), np.zeros(self.n)
+        self.actives, self.q, self.angles = (
+            np.zeros(self.n - 6),
+            np.zeros(self.nq),
+            np.zeros(self.n),
+        )
         #: After a solve: the normalised J_p (6 x 6) at the returned iterate.
         self.matrix = np.zeros((6, 6))
         #: After a solve: iterations, raw error, normalised error, and a certified

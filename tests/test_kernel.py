@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import kernel_required
 
 import lkm_pin
-from conftest import kernel_required
 from lkm_pin import catalog, closure, kernel
 from lkm_pin.errors import ClosureError, TrackingError
 
