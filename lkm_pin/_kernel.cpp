@@ -14,6 +14,8 @@
 #include <Python.h>
 
 #include <cmath>
+#include <exception>
+#include <string>
 #include <vector>
 
 #include <Eigen/LU>
@@ -183,7 +185,15 @@ enum Reason {
   JOINT_STEP = 6,      // largest turn
   BRANCH = 7,          // correction size
   NEAR_SINGULAR = 8,   // sigma, then the inner reason
+  CALLBACK_FAILED = 9, // the clearance callback raised (kernel.py re-raises it)
+  FAILED = 10,         // a C++ exception (its message: lkm_last_error)
 };
+
+// Thrown when the clearance callback reports failure (a non-finite value).
+struct CallbackFailed {};
+
+// The message of the last C++ exception caught at the C interface, per thread.
+thread_local std::string last_error;
 
 typedef double (*ClearanceFn)(const double* q_pin);
 
@@ -242,6 +252,7 @@ struct Tracker {
   }
   void measure() {  // clearance at the current configuration (kinematics not needed here)
     clearance = clearance_fn(q.data());
+    if (!std::isfinite(clearance)) throw CallbackFailed();
     since = 0.0;
   }
   // Whether links could touch within `motion` more sum |dq| from here (re-measuring the
@@ -402,7 +413,7 @@ PyMODINIT_FUNC PyInit__kernel(void);
 LKM_API void* lkm_problem_new(int njoints, const int* types, const int* parents, const double* placements,
                       const double* axes, int joint1, const double* placement1, int joint2,
                       const double* placement2, const int* passive, const int* active, int n,
-                      const int* joint_ids, const double* weights, const double* settings) {
+                      const int* joint_ids, const double* weights, const double* settings) try {
   Problem* p = new Problem();
   for (int i = 0; i < njoints; ++i) {
     const SE3 M = se3_from(placements + 12 * i);
@@ -435,6 +446,9 @@ LKM_API void* lkm_problem_new(int njoints, const int* types, const int* parents,
   p->de = Mat6x::Zero(6, p->model.nv);
   p->step = VecX::Zero(p->model.nv);
   return p;
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return nullptr;
 }
 
 LKM_API void lkm_problem_free(void* handle) { delete static_cast<Problem*>(handle); }
@@ -442,13 +456,17 @@ LKM_API void lkm_problem_free(void* handle) { delete static_cast<Problem*>(handl
 LKM_API int lkm_problem_nq(void* handle) { return static_cast<Problem*>(handle)->model.nq; }
 
 // The closure error (6) and its derivative (6 x nv, row-major) at q.
-LKM_API void lkm_evaluate(void* handle, const double* q, double* error, double* derivative) {
+LKM_API int lkm_evaluate(void* handle, const double* q, double* error, double* derivative) try {
   Problem& p = *static_cast<Problem*>(handle);
   p.evaluate(Eigen::Map<const VecX>(q, p.model.nq));
   Eigen::Map<Vec6> error_out(error);
   error_out = p.error();
   Eigen::Map<Eigen::Matrix<double, 6, Eigen::Dynamic, Eigen::RowMajor>>(derivative, 6, p.model.nv) =
       p.derivative();
+  return 0;
+} catch (const std::exception& e) {
+  last_error = e.what();
+  return -1;
 }
 
 // Certified lower bound on sigma_min / sigma_max of m: 1 / (|m|_F |m^-1|_F), as
@@ -464,7 +482,7 @@ double sigma_ratio_bound(const Mat6& m) {
 // sigma_min / sigma_max of the normalised J_p at the returned iterate, which
 // goes to the matrix buffer (6 x 6, row-major). Returns 0 converged, 1 budget
 // ran out, 2 no step reduces the error.
-LKM_API int lkm_solve(void* handle, int max_iterations) {
+LKM_API int lkm_solve(void* handle, int max_iterations) try {
   Problem& p = *static_cast<Problem*>(handle);
   VecX qv = Eigen::Map<const VecX>(p.q, p.model.nq);
   const int it = newton(p, qv, p.angles, p.passive_loop, max_iterations, false);
@@ -479,6 +497,9 @@ LKM_API int lkm_solve(void* handle, int max_iterations) {
   p.info[3] = sigma_ratio_bound(m);
   if (p.converged()) return 0;
   return it < 0 ? 2 : 1;
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return -1;
 }
 
 // The closure solve from home (closure.py: solve with q_guess None): Newton
@@ -499,6 +520,7 @@ LKM_API int lkm_solve_from_home(void* handle, int max_iterations) {
     for (int k = 0; k < na; ++k) p.angles[p.active_loop[k]] = a[k];
     for (int k = 0; k < 6; ++k) p.angles[p.passive_loop[k]] = predicted[k];
     status = lkm_solve(handle, max_iterations - total);
+    if (status < 0) return status;
     total += int(p.info[0]);
     if (status == 0 || total >= max_iterations) break;
   }
@@ -522,13 +544,16 @@ LKM_API void lkm_problem_bind(void* handle, const double* home, double* actives,
 LKM_API void* lkm_tracker_new(void* handle, const double* q_pin, const double* angles, const double* low,
                       const double* high, const int* passive_loop, const int* active_loop,
                       int check_interference, ClearanceFn clearance_fn, double clearance,
-                      double diameter, double margin) {
+                      double diameter, double margin) try {
   Problem& p = *static_cast<Problem*>(handle);
   Tracker* t = new Tracker(p, q_pin, angles, low, high, check_interference != 0, clearance_fn,
                            clearance, diameter, margin);
   t->passive_loop.assign(passive_loop, passive_loop + 6);
   t->active_loop.assign(active_loop, active_loop + t->n - 6);
   return t;
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return nullptr;
 }
 
 LKM_API void lkm_tracker_free(void* tracker) { delete static_cast<Tracker*>(tracker); }
@@ -539,7 +564,12 @@ LKM_API void lkm_tracker_state(void* tracker, double* state) {
   state[0] = t.sigma, state[1] = t.svds, state[2] = t.clearance;
 }
 
-LKM_API double lkm_tracker_exact_sigma(void* tracker) { return static_cast<Tracker*>(tracker)->exact_sigma(); }
+LKM_API double lkm_tracker_exact_sigma(void* tracker) try {
+  return static_cast<Tracker*>(tracker)->exact_sigma();
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return std::nan("");
+}
 
 LKM_API void lkm_tracker_angles(void* tracker, double* angles) {
   const Tracker& t = *static_cast<Tracker*>(tracker);
@@ -552,18 +582,31 @@ LKM_API void lkm_tracker_angles(void* tracker, double* angles) {
 LKM_API int lkm_tracker_run(void* tracker, const double* path, int first, int last, double* out,
                     double* report) {
   Tracker& t = *static_cast<Tracker*>(tracker);
-  for (int row = first; row < last; ++row) {
-    const int na = t.n - 6;
-    const Outcome o = t.advance(Eigen::Map<const VecX>(path + na * row, na));
-    if (o) {
-      report[0] = o.code, report[1] = o.a, report[2] = o.b;
-      return row;
+  const int na = t.n - 6;
+  int row = first;
+  try {
+    for (; row < last; ++row) {
+      const Outcome o = t.advance(Eigen::Map<const VecX>(path + na * row, na));
+      if (o) {
+        report[0] = o.code, report[1] = o.a, report[2] = o.b;
+        return row;
+      }
+      Eigen::Map<VecX>(out + t.n * row, t.n) = t.angles;
     }
-    Eigen::Map<VecX>(out + t.n * row, t.n) = t.angles;
+  } catch (const CallbackFailed&) {
+    report[0] = CALLBACK_FAILED;
+    return row;
+  } catch (const std::exception& error) {
+    last_error = error.what();
+    report[0] = FAILED;
+    return row;
   }
   report[0] = OK;
   return last;
 }
+
+// The message of the last C++ exception caught on this thread.
+LKM_API const char* lkm_last_error() { return last_error.c_str(); }
 
 }  // extern "C"
 

@@ -30,8 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import __version__
-from .closure import assembly_modes, demo_path, line_path, solve, track
+from . import __version__, kernel
+from .closure import assembly_modes, closure_problem, demo_path, line_path, solve, track
 from .errors import InputError, LKMError, TrackingError
 from .lattice import trefoil
 from .manipulator import KnotManipulator, load_urdf
@@ -182,6 +182,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         f"admissible active sets at home: {len(sets)} of the {candidates} candidates, e.g. "
         + ", ".join(sets[:8])
     )
+    problem = closure_problem(robot)
+    if problem.compiled() is not None:
+        print("closure solve and tracking: compiled kernels")
+    else:
+        why = problem.kernel_unavailable or kernel.unavailable_reason()
+        print(f"closure solve and tracking: Python implementation ({why})")
     return 0
 
 

@@ -188,6 +188,8 @@ class ClosureProblem:
         self.raw_tolerance = _raw_tolerance(self.scale)
         self.limited = bool(np.isfinite(robot.joint_limits).any())
         self._kernel: kernel.KernelProblem | None = None
+        #: Why this problem runs on the Python implementation although the kernels are built.
+        self.kernel_unavailable = ""
         self._home_tangent: NDArray[np.float64] | None = None
 
     def home_tangent(self) -> NDArray[np.float64] | None:
@@ -208,10 +210,13 @@ class ClosureProblem:
         """The compiled twin of this problem, or None when the kernels are not in use."""
         if self._kernel is not None and kernel.use:
             return self._kernel
-        if not kernel.enabled():
+        if not kernel.enabled() or self.kernel_unavailable:
             return None
-        if self._kernel is None:
+        try:
             self._kernel = kernel.KernelProblem(self, _kernel_settings(self.raw_tolerance))
+        except kernel.KernelError as error:  # e.g. a joint type it does not know
+            self.kernel_unavailable = str(error)
+            return None
         return self._kernel
 
     def evaluate(self, q_pin: NDArray[np.float64]) -> tuple[NDArray[np.float64], float, float]:
@@ -944,7 +949,7 @@ def _track_compiled(
     out = np.empty((len(path), robot.n))
     out[0] = q0
     rows = np.ascontiguousarray(path)
-    chunk = len(path) if progress is None else 25
+    chunk = 25 if progress is not None else 2000  # returns to Python (and Ctrl-C) between chunks
     first = 1
     while first < len(path):
         last = min(len(path), first + chunk)

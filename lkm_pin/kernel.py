@@ -20,6 +20,7 @@ derivative against the Python model's.
 from __future__ import annotations
 
 import ctypes
+import math
 import os
 from collections.abc import Callable, Sequence
 from importlib import util
@@ -42,7 +43,7 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "lkm_problem_new": (_P, [_I, _P, _P, _P, _P, _I, _P, _I, _P, _P, _P, _I, _P, _P, _P]),
     "lkm_problem_free": (None, [_P]),
     "lkm_problem_nq": (_I, [_P]),
-    "lkm_evaluate": (None, [_P, _P, _P, _P]),
+    "lkm_evaluate": (_I, [_P, _P, _P, _P]),
     "lkm_problem_bind": (None, [_P, _P, _P, _P, _P, _P, _P, _P, _P]),
     "lkm_solve": (_I, [_P, _I]),
     "lkm_solve_from_home": (_I, [_P, _I]),
@@ -52,7 +53,22 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "lkm_tracker_exact_sigma": (_D, [_P]),
     "lkm_tracker_angles": (None, [_P, _P]),
     "lkm_tracker_run": (_I, [_P, _P, _I, _I, _P, _P]),
+    "lkm_last_error": (ctypes.c_char_p, []),
 }
+
+#: Stop codes of the compiled tracker that are failures, not reasons to stop.
+CALLBACK_FAILED, FAILED = 9, 10
+
+
+class KernelError(RuntimeError):
+    """The compiled kernel could not do what was asked (its C++ message attached)."""
+
+
+def _check(value: object, what: str) -> None:
+    if not value or (isinstance(value, int) and value < 0):
+        message = _library.lkm_last_error().decode() if _library is not None else ""
+        raise KernelError(f"{what} failed in the compiled kernel: {message}")
+
 
 _JOINT_TYPES = {
     "JointModelRX": 0,
@@ -96,7 +112,7 @@ def enabled() -> bool:
 def unavailable_reason() -> str:
     """Why the compiled kernels are not in use ('' if they are)."""
     if not use:
-        return "disabled (LKM_PIN_KERNEL=0, or lkm_pin.kernel.use set to False)"
+        return "switched off: LKM_PIN_KERNEL=0 or lkm_pin.kernel.use = False"
     _load()
     return _load_error or ""
 
@@ -115,7 +131,7 @@ class KernelProblem:
     def __init__(self, problem: ClosureProblem, settings: Sequence[float]) -> None:
         library = _load()
         if library is None:
-            raise RuntimeError(unavailable_reason())
+            raise KernelError(unavailable_reason())
         self._lib = library
         model = problem.model
         data = model.createData()
@@ -126,7 +142,7 @@ class KernelProblem:
         for i in range(1, model.njoints):
             name = model.joints[i].shortname()
             if name not in _JOINT_TYPES:
-                raise RuntimeError(f"the compiled kernel has no joint type {name}")
+                raise KernelError(f"the compiled kernel has no joint type {name}")
             types[i - 1] = _JOINT_TYPES[name]
             axes[i - 1] = np.asarray(data.joints[i].S).reshape(6)[3:]  # motion subspace (lin; ang)
         parents = np.array(model.parents[1:], dtype=np.intc)
@@ -161,6 +177,7 @@ class KernelProblem:
             _address(np.ascontiguousarray(problem.weights)),
             _address(self._settings),
         )
+        _check(self.handle, "building the closure problem")
         self.nq, self.nv = model.nq, model.nv
         # The solver's buffers, read and written by lkm_solve / lkm_solve_from_home.
         self._home = np.ascontiguousarray(problem.home, dtype=float)
@@ -195,7 +212,10 @@ class KernelProblem:
         """The closure error (6,) and its derivative (6, nv) at q_pin, by the kernel."""
         q = np.ascontiguousarray(q_pin, dtype=float)
         error, derivative = np.zeros(6), np.zeros((6, self.nv))
-        self._lib.lkm_evaluate(self.handle, _address(q), _address(error), _address(derivative))
+        status = self._lib.lkm_evaluate(
+            self.handle, _address(q), _address(error), _address(derivative)
+        )
+        _check(status == 0, "evaluating the closure error")
         return error, derivative
 
     def solve(
@@ -209,12 +229,16 @@ class KernelProblem:
         """
         self.q[:] = q_pin
         self.angles[:] = angles
-        return int(self._solve(self.handle, max_iterations))
+        status = int(self._solve(self.handle, max_iterations))
+        _check(status >= 0, "the closure solve")
+        return status
 
     def solve_from_home(self, actives: NDArray[np.float64], max_iterations: int) -> int:
         """The closure solve from home (see :func:`lkm_pin.closure.solve`), as :meth:`solve`."""
         self.actives[:] = actives
-        return int(self._solve_from_home(self.handle, max_iterations))
+        status = int(self._solve_from_home(self.handle, max_iterations))
+        _check(status >= 0, "the closure solve")
+        return status
 
 
 class KernelTracker:
@@ -240,8 +264,15 @@ class KernelTracker:
         self._lib = problem._lib
         nq = problem.nq
 
+        #: An exception the clearance callback raised, re-raised by :meth:`run`.
+        self.callback_error: BaseException | None = None
+
         def callback(q: ctypes._Pointer[ctypes.c_double]) -> float:
-            return float(clearance(np.ctypeslib.as_array(q, shape=(nq,)).copy()))
+            try:
+                return float(clearance(np.ctypeslib.as_array(q, shape=(nq,)).copy()))
+            except BaseException as error:  # re-raised once the kernel has returned
+                self.callback_error = error
+                return math.nan
 
         self._callback = CLEARANCE_CALLBACK(callback)  # kept alive as long as the tracker
         q = np.ascontiguousarray(q_pin, dtype=float)
@@ -262,6 +293,7 @@ class KernelTracker:
             float(diameter),
             float(margin),
         )
+        _check(self.handle, "starting the tracker")
         self.report = np.zeros(3)
         self._state = np.zeros(3)
 
@@ -278,7 +310,9 @@ class KernelTracker:
 
     def exact_sigma(self) -> float:
         """sigma_min / sigma_max of the normalised J_p at the current configuration."""
-        return float(self._lib.lkm_tracker_exact_sigma(self.handle))
+        sigma = float(self._lib.lkm_tracker_exact_sigma(self.handle))
+        _check(not math.isnan(sigma), "the singular values")
+        return sigma
 
     def angles(self) -> NDArray[np.float64]:
         """The current configuration, loop order."""
@@ -294,8 +328,14 @@ class KernelTracker:
         path and out must be C-contiguous float arrays; the reason of a stop
         is in :attr:`report` (code, numbers).
         """
-        return int(
+        stop = int(
             self._lib.lkm_tracker_run(
                 self.handle, path.ctypes.data, first, last, out.ctypes.data, _address(self.report)
             )
         )
+        if self.report[0] == CALLBACK_FAILED:
+            error = self.callback_error or KernelError("the clearance callback gave no distance")
+            self.callback_error = None
+            raise error
+        _check(self.report[0] != FAILED, "tracking")
+        return stop

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import lkm_pin
+from lkm_pin import kernel
 from lkm_pin.cli import PROGRESS_ROWS, main
 from lkm_pin.viewer import find_chromium
 
@@ -274,3 +275,12 @@ def test_binary_files_are_refused(tmp_path, capsys):
     assert main(["track", "--path", str(junk)]) == 2
     assert main(["urdf", "--urdf-file", str(junk)]) == 2
     assert "not a text" in capsys.readouterr().err
+
+
+def test_info_says_which_implementation_solves(capsys, monkeypatch):
+    assert main(["info"]) == 0
+    expected = "compiled kernels" if kernel.enabled() else "Python implementation"
+    assert f"closure solve and tracking: {expected}" in capsys.readouterr().out
+    monkeypatch.setattr(kernel, "use", False)
+    assert main(["info"]) == 0
+    assert "Python implementation (switched off: LKM_PIN_KERNEL=0" in capsys.readouterr().out

@@ -162,3 +162,33 @@ def test_solve_closure_short_path_agrees_with_solve(limits, rng):
             assert str(raised.value).split(" (after")[0] == str(error).split(" (after")[0]
             continue
         np.testing.assert_array_equal(robot.solve_closure(a), expected)
+
+
+def test_an_error_in_the_clearance_callback_reaches_the_caller(monkeypatch):
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
+    interference = robot.interference
+    measure = interference.clearance_here
+    calls = []
+
+    def failing(model, data):
+        calls.append(1)
+        if len(calls) > 2:
+            raise KeyError("no distance today")
+        return measure(model, data)
+
+    monkeypatch.setattr(interference, "clearance_here", failing)
+    path = line([0.3, -0.2, 0.25, 0.1, -0.3, 0.2], 301)  # needs many measurements
+    with pytest.raises(KeyError, match="no distance today"):
+        robot.track(path)
+    assert len(calls) == 3
+
+
+def test_a_model_the_kernel_cannot_build_runs_on_python(monkeypatch):
+    monkeypatch.setattr(kernel, "_JOINT_TYPES", {})
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
+    q = robot.solve_closure(np.full(6, 0.05))
+    problem = closure.closure_problem(robot)
+    assert problem.compiled() is None
+    assert "no joint type JointModelRUBZ" in problem.kernel_unavailable
+    monkeypatch.setattr(kernel, "use", False)
+    np.testing.assert_array_equal(q, robot.solve_closure(np.full(6, 0.05)))
