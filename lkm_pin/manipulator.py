@@ -527,7 +527,7 @@ class KnotManipulator:
             type(values) is np.ndarray
             and values.dtype == np.float64
             and values.shape == (count,)
-            and math.isfinite(values @ values)  # else the exact check below decides
+            and np.isfinite(values).all()
         ):
             return values
         array = as_real_array(values)
