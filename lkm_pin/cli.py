@@ -59,33 +59,54 @@ def _twist_text(values: np.ndarray) -> str:
 
 
 def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
+    """The manipulator the knot options describe; options that cannot apply are errors."""
+    lengths = [f"--{name}" for name in "abc" if getattr(args, name, None) is not None]
+    link_radius = getattr(args, "link_radius", None)
     if getattr(args, "urdf_file", None):
-        return load_urdf(args.urdf_file)
+        conflicting = [*lengths, *(["--knot"] if getattr(args, "knot", None) else [])]
+        if conflicting:
+            raise InputError(
+                "--urdf-file",
+                args.urdf_file,
+                f"no {', '.join(conflicting)} with it (the file defines the knot); "
+                "--active, --cut and --link-radius apply to it",
+            )
+        robot = load_urdf(args.urdf_file)
+        changes = {"cut": args.cut, "link_radius": link_radius}
+        changes = {name: value for name, value in changes.items() if value is not None}
+        if changes:
+            robot = robot.replace(**changes)
+        if args.active is not None:
+            robot.set_active(args.active)
+        return robot
     if getattr(args, "knot", None):
+        if lengths:
+            raise InputError(
+                "--knot",
+                args.knot,
+                f"no {', '.join(lengths)} with it (the lengths size the paper's trefoil)",
+            )
         from . import catalog
 
         return KnotManipulator(
-            catalog.get(args.knot),
-            active=args.active,
-            cut=args.cut,
-            link_radius=getattr(args, "link_radius", None),
+            catalog.get(args.knot), active=args.active, cut=args.cut, link_radius=link_radius
         )
-    knot = trefoil(args.a, args.b, args.c)
+    a, b, c = (
+        PAPER_DIMENSIONS[name] if getattr(args, name) is None else getattr(args, name)
+        for name in "abc"
+    )
     return KnotManipulator(
-        knot, active=args.active, cut=args.cut, link_radius=getattr(args, "link_radius", None)
+        trefoil(a, b, c), active=args.active, cut=args.cut, link_radius=link_radius
     )
 
 
 def _add_knot_options(parser: argparse.ArgumentParser) -> None:
+    dims = PAPER_DIMENSIONS
+    parser.add_argument("--a", type=float, help=f"length of GH, CD, KL (default {dims['a']:g})")
     parser.add_argument(
-        "--a", type=float, default=PAPER_DIMENSIONS["a"], help="length of GH, CD, KL"
+        "--b", type=float, help=f"length of LA, BC, DE, FG, HI, JK (default {dims['b']:g})"
     )
-    parser.add_argument(
-        "--b", type=float, default=PAPER_DIMENSIONS["b"], help="length of LA, BC, DE, FG, HI, JK"
-    )
-    parser.add_argument(
-        "--c", type=float, default=PAPER_DIMENSIONS["c"], help="length of AB, EF, IJ"
-    )
+    parser.add_argument("--c", type=float, help=f"length of AB, EF, IJ (default {dims['c']:g})")
     parser.add_argument("--active", default=None, help="active joints, e.g. ABCJKL (default)")
     parser.add_argument(
         "--cut", default=None, help="joint at which the URDF tree is cut (default F)"

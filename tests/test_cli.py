@@ -284,3 +284,28 @@ def test_info_says_which_implementation_solves(capsys, monkeypatch):
     monkeypatch.setattr(kernel, "use", False)
     assert main(["info"]) == 0
     assert "Python implementation (switched off: LKM_PIN_KERNEL=0" in capsys.readouterr().out
+
+
+COMMITTED_URDF = str(Path(__file__).resolve().parents[1] / "urdf" / "trefoil_lkm.urdf")
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["info", "--urdf-file", COMMITTED_URDF, "--a", "160"], "--a"),
+        (["info", "--urdf-file", COMMITTED_URDF, "--knot", "unknot"], "--knot"),
+        (["info", "--knot", "figure_eight", "--c", "40"], "--c"),
+    ],
+)
+def test_knot_options_that_cannot_apply_are_errors(argv, named, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"no {named} with it" in err
+
+
+def test_urdf_file_takes_active_set_and_cut(capsys):
+    argv = ["info", "--urdf-file", COMMITTED_URDF, "--active", "ABCDEG", "--cut", "A"]
+    assert main(argv) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "active='ABCDEG'" in first
+    assert "cut='A'" in first
