@@ -410,6 +410,30 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _workspace_limits(
+    robot: KnotManipulator, limit: float | None, joint_limits: Sequence[str] | None
+) -> np.ndarray | None:
+    """(n, 2) limits from --limit (every joint) and --joint-limit LABEL=LOW:HIGH (one joint)."""
+    if limit is None and not joint_limits:
+        return None
+    bound = math.inf if limit is None else abs(limit)
+    table = np.tile([-bound, bound], (robot.n, 1))
+    for spec in joint_limits or ():
+        label, _, bounds = spec.partition("=")
+        low, _, high = bounds.partition(":")
+        try:
+            index = robot.labels.index(label.strip().upper())
+            table[index] = (float(low), float(high))
+        except ValueError:
+            raise InputError(
+                "--joint-limit",
+                spec,
+                f"LABEL=LOW:HIGH with a joint label of {''.join(robot.labels)} and numbers [rad], "
+                "e.g. D=-0.5:0.5",
+            ) from None
+    return table
+
+
 def cmd_workspace(args: argparse.Namespace) -> int:
     """Sample the end-effector workspace, print the summary, write the plot."""
     from concurrent.futures import ProcessPoolExecutor
@@ -418,7 +442,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 
     _check_writable(args.plot, "--plot")
     robot = _robot_from_args(args)
-    limits = None if args.limit is None else (-args.limit, args.limit)
+    limits = _workspace_limits(robot, args.limit, args.joint_limit)
     progress = False if args.no_progress else None
     with contextlib.ExitStack() as stack:
         pool = stack.enter_context(ProcessPoolExecutor(args.workers)) if args.workers > 1 else None
@@ -433,6 +457,10 @@ def cmd_workspace(args: argparse.Namespace) -> int:
             progress,
         )
     limit_text = "none" if args.limit is None else f"+-{args.limit:g} rad on every joint"
+    if args.joint_limit:
+        limit_text += ("; " if args.limit is not None else ", except ") + ", ".join(
+            args.joint_limit
+        )
     print(f"{robot.knot.name or 'lattice knot'}, active {robot.active}; joint limits {limit_text}")
     print(result.summary)
     if args.plot:
@@ -580,6 +608,12 @@ def build_parser() -> argparse.ArgumentParser:
     ws.add_argument("--range", type=float, default=0.3, help="half-width of the active box [rad]")
     ws.add_argument(
         "--limit", type=float, default=None, help="joint limits +-LIMIT [rad], all joints"
+    )
+    ws.add_argument(
+        "--joint-limit",
+        action="append",
+        metavar="LABEL=LOW:HIGH",
+        help="limits of one joint [rad], e.g. D=-0.5:0.5 (repeatable; overrides --limit)",
     )
     ws.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
     ws.add_argument("--seed", type=int, default=0)

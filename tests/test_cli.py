@@ -309,3 +309,13 @@ def test_urdf_file_takes_active_set_and_cut(capsys):
     first = capsys.readouterr().out.splitlines()[0]
     assert "active='ABCDEG'" in first
     assert "cut='A'" in first
+
+
+def test_workspace_takes_limits_per_joint(capsys):
+    argv = ["workspace", "--samples", "12", "--no-progress", "--joint-limit", "D=-0.05:0.05"]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "joint limits none, except D=-0.05:0.05" in out
+    assert "joint limit" in out.split("rejected:")[1].splitlines()[0]  # D's range is tight
+    assert main(["workspace", "--samples", "4", "--joint-limit", "Q=1:2"]) == 2
+    assert "LABEL=LOW:HIGH" in capsys.readouterr().err
