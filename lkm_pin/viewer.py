@@ -20,6 +20,7 @@ import io
 import itertools
 import math
 import os
+import queue
 import shutil
 import socket
 import subprocess
@@ -104,35 +105,46 @@ class _Server:
             raise ViewerError(
                 f"cannot start the Meshcat server ({' '.join(args)}): {exc}"
             ) from None
+        # A thread reads stdout (so that the deadline holds even if the server prints
+        # nothing, and so that nothing it prints later can block it).
+        self._started = False
+        self._lines: queue.Queue[str | None] = queue.Queue()
+        threading.Thread(target=self._pump, daemon=True).start()
         lines: dict[str, str] = {}
         deadline = time.monotonic() + timeout
-        assert self.process.stdout is not None
         while "web_url" not in lines:
-            line = self.process.stdout.readline().strip()
-            if line.startswith("error="):
+            try:
+                line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
                 self.stop()
-                raise ViewerError(line[len("error=") :])
-            if not line and self.process.poll() is not None:
+                raise ViewerError(
+                    f"the Meshcat server did not start within {timeout:g} s"
+                ) from None
+            if line is None:  # stdout closed: the server ended
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.process.wait(timeout=5)
                 self._log.seek(0)
                 errors = self._log.read()
                 raise ViewerError(
                     f"the Meshcat server exited with status {self.process.returncode}: "
                     f"{errors.strip()[-500:]}"
                 )
+            line = line.strip()
+            if line.startswith("error="):
+                self.stop()
+                raise ViewerError(line[len("error=") :])
             if "=" in line:
                 key, value = line.split("=", 1)
                 lines[key] = value
-            if time.monotonic() > deadline:
-                self.stop()
-                raise ViewerError(f"the Meshcat server did not start within {timeout:g} s")
         self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
-        # Keep reading stdout too, so that nothing the server prints can block it.
-        threading.Thread(target=self._drain, daemon=True).start()
+        self._started = True
 
-    def _drain(self) -> None:
+    def _pump(self) -> None:
         with contextlib.suppress(ValueError, OSError):
-            for _ in self.process.stdout or ():
-                pass
+            for line in self.process.stdout or ():
+                if not self._started:
+                    self._lines.put(line)
+        self._lines.put(None)
 
     def stop(self) -> None:
         if self.process.poll() is None:

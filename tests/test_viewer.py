@@ -237,3 +237,27 @@ def test_server_survives_many_browser_connections(viewer):
 
     asyncio.run(connect_many(600))
     viewer.show(np.zeros(12))  # would hang if the server were blocked
+
+
+@pytest.mark.parametrize(
+    ("program", "message"),
+    [
+        ("import time; time.sleep(60)", "did not start within 1 s"),  # silent, never ready
+        ("import sys; sys.exit(3)", "exited with status 3"),
+    ],
+)
+def test_a_server_that_does_not_start_is_an_error_in_time(monkeypatch, program, message):
+    real_popen = viewer_module.subprocess.Popen
+    started = []
+
+    def popen(args, **kwargs):
+        process = real_popen([sys.executable, "-c", program], **kwargs)
+        started.append(process)
+        return process
+
+    monkeypatch.setattr(viewer_module.subprocess, "Popen", popen)
+    begin = time.monotonic()
+    with pytest.raises(ViewerError, match=message):
+        viewer_module._Server("127.0.0.1", None, None, 1.0)
+    assert time.monotonic() - begin < 10
+    assert started[0].poll() is not None  # not left running
