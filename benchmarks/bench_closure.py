@@ -127,6 +127,17 @@ def main() -> None:
     t_free = median_time(lambda: robot.track(path, check_interference=False), 5)
     t_track_py = median_time(python_implementation(lambda: robot.track(path)), 3)
 
+    # one Newton iteration inside the compiled kernel: a solve with a budget of 3
+    # iterations less one with 2, from the same start (one that needs more than 3)
+    compiled = closure.closure_problem(robot).compiled()
+    start_q = robot.to_pinocchio(np.concatenate([[0.2, -0.2, 0.2], np.zeros(6), [0.2, -0.2, 0.2]]))
+    start_angles = robot.from_pinocchio(start_q)
+
+    def kernel_solve(budget: int) -> float:
+        return median_time(lambda: compiled.solve(start_q, start_angles, budget), 2000)
+
+    t_iteration = statistics.median(kernel_solve(3) - kernel_solve(2) for _ in range(5))
+
     # velocity analysis
     t_rates = median_time(lambda: robot.joint_rates(np.arange(1.0, 7.0)), 2000)
 
@@ -156,6 +167,10 @@ def main() -> None:
     print(
         f"{'  the same in Python':34}{t_track_py / 1000 * 1e6:10.1f}us"
         f"{t_track_py / 1000 / t_bare:11.1f}x   whole path {t_track_py * 1e3:.1f} ms"
+    )
+    print(
+        f"{'one Newton iteration, compiled':34}{t_iteration * 1e6:10.1f}us"
+        f"{t_iteration / t_bare:11.1f}x   (a solve with 3 iterations less one with 2)"
     )
     print(f"{'joint_rates at home':34}{t_rates * 1e6:10.1f}us{t_rates / t_bare:11.1f}x")
     print(
