@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <exception>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -27,6 +28,8 @@
 #include <pinocchio/constraints.hpp>
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
+
+#define LKM_KERNEL_VERSION 1
 
 namespace {
 
@@ -405,6 +408,12 @@ extern "C" {
 
 #define LKM_API __attribute__((visibility("default")))
 
+// The version of this C interface; kernel.py refuses a library of another one.
+LKM_API int lkm_kernel_version() { return LKM_KERNEL_VERSION; }
+
+// The Pinocchio release whose headers this library was compiled with.
+LKM_API const char* lkm_pinocchio_version() { return PINOCCHIO_VERSION; }
+
 // A closure problem: the model rebuilt joint by joint from the Python model
 // (types 0-2 RX RY RZ, 3 revolute about axis, 4-6 RUBX RUBY RUBZ, 7 unbounded
 // about axis), the weld constraint, the column maps and the settings.
@@ -414,7 +423,7 @@ LKM_API void* lkm_problem_new(int njoints, const int* types, const int* parents,
                       const double* axes, int joint1, const double* placement1, int joint2,
                       const double* placement2, const int* passive, const int* active, int n,
                       const int* joint_ids, const double* weights, const double* settings) try {
-  Problem* p = new Problem();
+  std::unique_ptr<Problem> p(new Problem());
   for (int i = 0; i < njoints; ++i) {
     const SE3 M = se3_from(placements + 12 * i);
     const Eigen::Vector3d axis(axes[3 * i], axes[3 * i + 1], axes[3 * i + 2]);
@@ -445,7 +454,7 @@ LKM_API void* lkm_problem_new(int njoints, const int* types, const int* parents,
   p->jc = Mat6x::Zero(6, p->model.nv);
   p->de = Mat6x::Zero(6, p->model.nv);
   p->step = VecX::Zero(p->model.nv);
-  return p;
+  return p.release();
 } catch (const std::exception& error) {
   last_error = error.what();
   return nullptr;
@@ -506,7 +515,7 @@ LKM_API int lkm_solve(void* handle, int max_iterations) try {
 // from the first-order prediction of the home tangent, and from home itself
 // if that fails. Reads the actives buffer; results as lkm_solve's, the
 // iterations those of both attempts.
-LKM_API int lkm_solve_from_home(void* handle, int max_iterations) {
+LKM_API int lkm_solve_from_home(void* handle, int max_iterations) try {
   Problem& p = *static_cast<Problem*>(handle);
   const int n = int(p.joint_ids.size()), na = n - 6, nq = p.model.nq;
   const VecX home_q = Eigen::Map<const VecX>(p.home, nq);
@@ -526,19 +535,26 @@ LKM_API int lkm_solve_from_home(void* handle, int max_iterations) {
   }
   p.info[0] = total;
   return status;
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return -1;
 }
 
 // Buffers for lkm_solve and lkm_solve_from_home: home (nq), actives (n - 6),
 // q (nq), angles (n), matrix (36), info (4); passive (6) and active (n - 6)
 // joints in loop order.
-LKM_API void lkm_problem_bind(void* handle, const double* home, double* actives, double* q,
+LKM_API int lkm_problem_bind(void* handle, const double* home, double* actives, double* q,
                               double* angles, double* matrix, double* info,
-                              const int* passive_loop, const int* active_loop) {
+                              const int* passive_loop, const int* active_loop) try {
   Problem& p = *static_cast<Problem*>(handle);
   const int n = int(p.joint_ids.size());
   p.home = home, p.actives = actives, p.q = q, p.angles = angles, p.matrix = matrix, p.info = info;
   p.passive_loop.assign(passive_loop, passive_loop + 6);
   p.active_loop.assign(active_loop, active_loop + n - 6);
+  return 0;
+} catch (const std::exception& error) {
+  last_error = error.what();
+  return -1;
 }
 
 LKM_API void* lkm_tracker_new(void* handle, const double* q_pin, const double* angles, const double* low,

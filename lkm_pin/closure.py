@@ -30,6 +30,7 @@ through a singularity onto another branch).
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -188,6 +189,9 @@ class ClosureProblem:
         self.raw_tolerance = _raw_tolerance(self.scale)
         self.limited = bool(np.isfinite(robot.joint_limits).any())
         self._kernel: kernel.KernelProblem | None = None
+        #: Serialises solves and tracks of this problem, which share its Pinocchio data
+        #: and the kernel's buffers, when the manipulator is used from several threads.
+        self.lock = threading.RLock()
         #: Why this problem runs on the Python implementation although the kernels are built.
         self.kernel_unavailable = ""
         self._home_tangent: NDArray[np.float64] | None = None
@@ -438,12 +442,11 @@ def solve_angles(
         and active_angles.shape == problem._kernel.actives.shape
     ):
         compiled = problem._kernel
-        compiled.actives[:] = active_angles
-        if (
-            compiled._solve_from_home(compiled.handle, MAX_ITERATIONS) == 0
-            and compiled.info[3] > SINGULAR_TOLERANCE
-        ):
-            return compiled.angles.copy()
+        with problem.lock:
+            compiled.actives[:] = active_angles
+            status = compiled._solve_from_home(compiled.handle, MAX_ITERATIONS)
+            if status == 0 and compiled.info[3] > SINGULAR_TOLERANCE:
+                return compiled.angles.copy()
     return _solve(robot, active_angles, q_guess, MAX_ITERATIONS, True)[0]
 
 
@@ -456,33 +459,40 @@ def _solve(
 ) -> tuple[NDArray[np.float64], int, float, NDArray[np.float64], tuple[str, ...]]:
     """:func:`solve`: the fields of its ClosureResult."""
     actives = _check_active_angles(robot, active_angles)
+    if (
+        isinstance(max_iterations, (bool, np.bool_))
+        or not isinstance(max_iterations, (int, np.integer))
+        or max_iterations < 0
+    ):
+        raise InputError("max_iterations", max_iterations, "a whole number of iterations >= 0")
+    start = None
+    if q_guess is not None:
+        start = robot.check_configuration(q_guess).copy()
+        start[robot.active_columns] = actives
     problem = robot._closure_problem
     if problem is None or problem.passive is not robot.passive_columns:
         problem = closure_problem(robot)
     compiled = problem.compiled()
     bound = 0.0  # a certified lower bound on sigma_min / sigma_max of J_p, if known
-    if compiled is not None:
-        if q_guess is None:
-            compiled.actives[:] = actives
-            compiled._solve_from_home(compiled.handle, max_iterations)
+    with problem.lock:
+        if compiled is not None:
+            budget = min(int(max_iterations), 2**31 - 1)  # a C int; never reached
+            if start is None:
+                compiled.solve_from_home(actives, budget)
+            else:
+                compiled.solve(robot.to_pinocchio(start), start, budget)
+            count, raw, merit, bound = compiled.info.tolist()
+            iterations, angles, matrix = int(count), compiled.angles.copy(), compiled.matrix.copy()
         else:
-            start = robot.check_configuration(q_guess).copy()
-            start[problem.active] = actives
-            compiled.solve(robot.to_pinocchio(start), start, max_iterations)
-        count, raw, merit, bound = compiled.info.tolist()
-        iterations, angles, matrix = int(count), compiled.angles.copy(), compiled.matrix.copy()
-    else:
-        if q_guess is None:
-            out = _newton_from_home(problem, actives, max_iterations)
-        else:
-            start = robot.check_configuration(q_guess).copy()
-            start[problem.active] = actives
-            out = _newton(problem, robot.to_pinocchio(start), start, max_iterations)
-        iterations, raw, merit, angles = out.iterations, out.raw, out.merit, out.angles
-        # At the returned iterate the kinematics are current; within the tolerance of
-        # closure Jlog6 is the identity, so J_c alone gives the singular values.
-        jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
-        matrix = problem.paper_passive(jc[:, problem.passive_v])
+            if start is None:
+                out = _newton_from_home(problem, actives, max_iterations)
+            else:
+                out = _newton(problem, robot.to_pinocchio(start), start, max_iterations)
+            iterations, raw, merit, angles = out.iterations, out.raw, out.merit, out.angles
+            # At the returned iterate the kinematics are current; within the tolerance of
+            # closure Jlog6 is the identity, so J_c alone gives the singular values.
+            jc = problem.cm.jacobian(problem.model, problem.data, problem.cd)
+            matrix = problem.paper_passive(jc[:, problem.passive_v])
     if not _converged(raw, merit, problem.raw_tolerance):
         reason = (
             "the iteration budget ran out"
@@ -863,30 +873,46 @@ def track(
             f"first row {path[0].tolist()}",
         )
     problem = closure_problem(robot)
-    q_pin = robot.to_pinocchio(q0)
-    if not robot.is_closed(q0):
-        error = robot.closure_error_norm(q0)
-        raise InputError("q_start", q_start, f"a closed configuration (closure error {error:.3g})")
-    problem.evaluate(q_pin)
-    violations = robot.limit_violations(q0)
-    if violations:
-        raise InputError(
-            "q_start",
-            q_start,
-            "a configuration within the joint limits, not " + ", ".join(violations),
-        )
-    if check_interference:
-        start_clearance = robot.interference.clearance_here(robot.model, robot.data)
-        if start_clearance.touching:
+    with problem.lock:  # the checks below use the robot's Pinocchio data too
+        q_pin = robot.to_pinocchio(q0)
+        if not robot.is_closed(q0):
+            error = robot.closure_error_norm(q0)
+            raise InputError(
+                "q_start", q_start, f"a closed configuration (closure error {error:.3g})"
+            )
+        problem.evaluate(q_pin)
+        violations = robot.limit_violations(q0)
+        if violations:
             raise InputError(
                 "q_start",
                 q_start,
-                "an interference-free configuration (links "
-                f"{start_clearance.names[0]} and {start_clearance.names[1]} touch)",
+                "a configuration within the joint limits, not " + ", ".join(violations),
             )
-    compiled = problem.compiled()
-    if compiled is not None:
-        return _track_compiled(problem, compiled, path, q0, q_pin, progress, check_interference)
+        if check_interference:
+            start_clearance = robot.interference.clearance_here(robot.model, robot.data)
+            if start_clearance.touching:
+                raise InputError(
+                    "q_start",
+                    q_start,
+                    "an interference-free configuration (links "
+                    f"{start_clearance.names[0]} and {start_clearance.names[1]} touch)",
+                )
+        compiled = problem.compiled()
+        if compiled is not None:
+            return _track_compiled(problem, compiled, path, q0, q_pin, progress, check_interference)
+        return _track_python(problem, path, q0, q_pin, progress, check_interference)
+
+
+def _track_python(
+    problem: ClosureProblem,
+    path: NDArray[np.float64],
+    q0: NDArray[np.float64],
+    q_pin: NDArray[np.float64],
+    progress: Callable[[int, int], None] | None,
+    check_interference: bool,
+) -> NDArray[np.float64]:
+    """:func:`track` by :class:`_Tracker`, the Python implementation."""
+    robot = problem.robot
     tracker = _Tracker(problem, q_pin, q0.copy(), check_interference)
     if tracker.sigma < TRACK_SINGULAR_TOLERANCE:
         raise TrackingError(
@@ -923,12 +949,12 @@ def _track_compiled(
     """:func:`track` by the compiled tracker (the same algorithm as :class:`_Tracker`)."""
     robot = problem.robot
     model, measure_data = problem.model, problem.model.createData()
-    record: list[Clearance] = []
+    record: list[Clearance] = []  # the last clearance measured
 
     def clearance(q: NDArray[np.float64]) -> float:
         pin.forwardKinematics(model, measure_data, q)
-        record.append(robot.interference.clearance_here(model, measure_data))
-        return record[-1].distance
+        record[:] = [robot.interference.clearance_here(model, measure_data)]
+        return record[0].distance
 
     tracker = kernel.KernelTracker(
         compiled,
@@ -959,7 +985,7 @@ def _track_compiled(
                 progress(t, len(path) - 1)
         if stop < last:
             code, a, b = tracker.report.tolist()
-            near = record[-1] if record else None
+            near = record[0] if record else None
             reason = _describe_stop(robot, int(code), a, b, near)
             links = near.names if near is not None and reason.startswith("interference") else None
             raise TrackingError(

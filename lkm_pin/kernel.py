@@ -39,12 +39,17 @@ _D = ctypes.c_double
 #: Signature of the clearance callback: q_pin -> capsule distance.
 CLEARANCE_CALLBACK = ctypes.CFUNCTYPE(_D, ctypes.POINTER(_D))
 
+#: The C interface this module drives (LKM_KERNEL_VERSION in _kernel.cpp).
+KERNEL_VERSION = 1
+
 _SIGNATURES: dict[str, tuple[object, list[object]]] = {
+    "lkm_kernel_version": (_I, []),
+    "lkm_pinocchio_version": (ctypes.c_char_p, []),
     "lkm_problem_new": (_P, [_I, _P, _P, _P, _P, _I, _P, _I, _P, _P, _P, _I, _P, _P, _P]),
     "lkm_problem_free": (None, [_P]),
     "lkm_problem_nq": (_I, [_P]),
     "lkm_evaluate": (_I, [_P, _P, _P, _P]),
-    "lkm_problem_bind": (None, [_P, _P, _P, _P, _P, _P, _P, _P, _P]),
+    "lkm_problem_bind": (_I, [_P, _P, _P, _P, _P, _P, _P, _P, _P]),
     "lkm_solve": (_I, [_P, _I]),
     "lkm_solve_from_home": (_I, [_P, _I]),
     "lkm_tracker_new": (_P, [_P, _P, _P, _P, _P, _P, _P, _I, CLEARANCE_CALLBACK, _D, _D, _D]),
@@ -95,11 +100,26 @@ def _load() -> ctypes.CDLL | None:
     if spec is None or spec.origin is None:
         _load_error = "the compiled extension lkm_pin._kernel was not built"
         return None
-    library = ctypes.CDLL(spec.origin)
-    for name, (restype, argtypes) in _SIGNATURES.items():
-        function = getattr(library, name)
-        function.restype = restype
-        function.argtypes = argtypes
+    try:
+        library = ctypes.CDLL(spec.origin)
+        library.lkm_kernel_version.restype = _I
+        version = library.lkm_kernel_version()
+        if version != KERNEL_VERSION:
+            raise AttributeError(f"interface version {version}, this module needs {KERNEL_VERSION}")
+        for name, (restype, argtypes) in _SIGNATURES.items():
+            function = getattr(library, name)
+            function.restype = restype
+            function.argtypes = argtypes
+        built_with = library.lkm_pinocchio_version().decode()
+    except (OSError, AttributeError) as error:  # not loadable, or a stale build
+        _load_error = f"{spec.origin} is unusable ({error}); reinstall lkm-pin to rebuild it"
+        return None
+    if built_with != pin.__version__:
+        _load_error = (
+            f"the compiled extension was built with Pinocchio {built_with} headers but "
+            f"Pinocchio {pin.__version__} is installed; reinstall lkm-pin to rebuild it"
+        )
+        return None
     _library = library
     return library
 
@@ -191,12 +211,13 @@ class KernelProblem:
         #: After a solve: iterations, raw error, normalised error, and a certified
         #: lower bound on sigma_min / sigma_max of :attr:`matrix` (1 / (|m|_F |m^-1|_F)).
         self.info = np.zeros(4)
-        library.lkm_problem_bind(
+        status = library.lkm_problem_bind(
             self.handle,
             *map(_address, (self._home, self.actives, self.q, self.angles, self.matrix, self.info)),
             _address(self.passive_loop),
             _address(self.active_loop),
         )
+        _check(status == 0, "binding the solver's buffers")
         self._solve = library.lkm_solve
         self._solve_from_home = library.lkm_solve_from_home
 
@@ -211,6 +232,10 @@ class KernelProblem:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The closure error (6,) and its derivative (6, nv) at q_pin, by the kernel."""
         q = np.ascontiguousarray(q_pin, dtype=float)
+        if q.shape != (self.nq,):
+            raise KernelError(
+                f"a Pinocchio configuration of size {self.nq} is needed, not {q.shape}"
+            )
         error, derivative = np.zeros(6), np.zeros((6, self.nv))
         status = self._lib.lkm_evaluate(
             self.handle, _address(q), _address(error), _address(derivative)
