@@ -217,7 +217,9 @@ class ClosureProblem:
         if not kernel.enabled() or self.kernel_unavailable:
             return None
         try:
-            self._kernel = kernel.KernelProblem(self, _kernel_settings(self.raw_tolerance))
+            self._kernel = kernel.KernelProblem(
+                self, list(kernel_settings(self.raw_tolerance).values())
+            )
         except kernel.KernelError as error:  # e.g. a joint type it does not know
             self.kernel_unavailable = str(error)
             return None
@@ -268,26 +270,26 @@ def closure_problem(robot: KnotManipulator) -> ClosureProblem:
     return cached
 
 
-def _kernel_settings(raw_tolerance: float) -> tuple[float, ...]:
-    """The constants above, in the order lkm_pin/_kernel.cpp reads them (its Settings)."""
-    return (
-        raw_tolerance,
-        SOLVE_TOLERANCE,
-        _ARMIJO,
-        _MIN_STEP,
-        CORRECTOR_ITERATIONS,
-        CHORD_ITERATIONS,
-        CHORD_CONTRACTION,
-        MAX_JOINT_STEP,
-        REACH_SAFETY,
-        REMEASURE_TURN,
-        PREDICTED_SHARE,
-        MAX_HALVINGS,
-        TRACK_SINGULAR_TOLERANCE,
-        NEAR_SINGULAR,
-        TRACK_CORRECTION_RATIO,
-        TRACK_ABSOLUTE_STEP,
-    )
+def kernel_settings(raw_tolerance: float) -> dict[str, float]:
+    """The constants above by the names of lkm_pin/_kernel.cpp's Settings, in its order."""
+    return {
+        "raw_tolerance": raw_tolerance,
+        "tolerance": SOLVE_TOLERANCE,
+        "armijo": _ARMIJO,
+        "min_step": _MIN_STEP,
+        "corrector_iterations": CORRECTOR_ITERATIONS,
+        "chord_iterations": CHORD_ITERATIONS,
+        "chord_contraction": CHORD_CONTRACTION,
+        "max_joint_step": MAX_JOINT_STEP,
+        "reach_safety": REACH_SAFETY,
+        "remeasure_turn": REMEASURE_TURN,
+        "predicted_share": PREDICTED_SHARE,
+        "max_halvings": MAX_HALVINGS,
+        "track_singular_tolerance": TRACK_SINGULAR_TOLERANCE,
+        "near_singular": NEAR_SINGULAR,
+        "correction_ratio": TRACK_CORRECTION_RATIO,
+        "absolute_step": TRACK_ABSOLUTE_STEP,
+    }
 
 
 def _converged(raw: float, merit: float, raw_tolerance: float = SOLVE_TOLERANCE) -> bool:

@@ -8,6 +8,9 @@ own model must give the Python model's closure error and derivative.
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -33,7 +36,7 @@ def on(robot, use, call):
     kernel.use = use
     try:
         return call()
-    except (ClosureError, TrackingError) as error:
+    except lkm_pin.LKMError as error:
         return error
     finally:
         kernel.use = saved
@@ -51,6 +54,8 @@ def same_outcome(a, b, atol=1e-12):
         if isinstance(a, TrackingError):
             assert (a.step, a.links) == (b.step, b.links)
             np.testing.assert_allclose(a.configurations, b.configurations, rtol=0, atol=atol)
+            np.testing.assert_allclose(a.last_configuration, b.last_configuration, atol=1e-9)
+            assert a.smallest_singular_value == pytest.approx(b.smallest_singular_value, rel=1e-6)
         return
     np.testing.assert_allclose(a, b, rtol=0, atol=atol)
 
@@ -155,13 +160,15 @@ def test_solve_closure_short_path_agrees_with_solve(limits, rng):
     inputs += [[0.1] * 6, np.zeros(6, dtype=np.float32) + 0.1, np.full(5, 0.1)]
     for a in inputs:
         try:
-            expected = closure.solve(robot, a).q
+            expected = on(robot, False, lambda a=a: closure.solve(robot, a).q)
+            if isinstance(expected, Exception):
+                raise expected
         except lkm_pin.LKMError as error:
             with pytest.raises(type(error)) as raised:
                 robot.solve_closure(a)
             assert str(raised.value).split(" (after")[0] == str(error).split(" (after")[0]
             continue
-        np.testing.assert_array_equal(robot.solve_closure(a), expected)
+        np.testing.assert_allclose(robot.solve_closure(a), expected, rtol=0, atol=1e-12)
 
 
 def test_an_error_in_the_clearance_callback_reaches_the_caller(monkeypatch):
@@ -192,3 +199,103 @@ def test_a_model_the_kernel_cannot_build_runs_on_python(monkeypatch):
     assert "no joint type JointModelRUBZ" in problem.kernel_unavailable
     monkeypatch.setattr(kernel, "use", False)
     np.testing.assert_array_equal(q, robot.solve_closure(np.full(6, 0.05)))
+
+
+def test_settings_are_passed_in_the_order_the_kernel_reads_them():
+    source = (Path(closure.__file__).parent / "_kernel.cpp").read_text()
+    struct = re.search(r"struct Settings \{(.*?)\};", source, re.S).group(1)
+    fields = [name.strip() for line in struct.split(";") for name in line.split()[1:] if name]
+    fields = [f.strip(",") for f in " ".join(fields).split()]
+    settings = closure.kernel_settings(1e-10)
+    assert list(settings) == fields
+    expected = {
+        "tolerance": closure.SOLVE_TOLERANCE,
+        "corrector_iterations": closure.CORRECTOR_ITERATIONS,
+        "chord_iterations": closure.CHORD_ITERATIONS,
+        "max_joint_step": closure.MAX_JOINT_STEP,
+        "max_halvings": closure.MAX_HALVINGS,
+        "track_singular_tolerance": closure.TRACK_SINGULAR_TOLERANCE,
+        "correction_ratio": closure.TRACK_CORRECTION_RATIO,
+        "absolute_step": closure.TRACK_ABSOLUTE_STEP,
+    }
+    assert {name: settings[name] for name in expected} == expected
+
+
+@pytest.mark.parametrize(
+    ("constant", "value"),
+    [
+        ("MAX_JOINT_STEP", 1e-6),  # every step too long: stops with "a joint would turn"
+        ("CORRECTOR_ITERATIONS", 1),
+        ("CHORD_ITERATIONS", 0),
+        ("CHORD_CONTRACTION", 1e-3),
+        ("MAX_HALVINGS", 3),
+        ("TRACK_CORRECTION_RATIO", 1e-3),
+        ("TRACK_SINGULAR_TOLERANCE", 0.03),
+        ("REACH_SAFETY", 20.0),
+        ("SOLVE_TOLERANCE", 1e-6),
+    ],
+)
+def test_both_implementations_follow_the_same_constants(monkeypatch, constant, value):
+    monkeypatch.setattr(closure, constant, value)
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")  # reads them anew
+    paths = [line([0.3, -0.2, 0.25, 0.1, -0.3, 0.2], rows) for rows in (3, 40)] + [
+        closure.demo_path(robot, 30)
+    ]
+    outcomes = []
+    for path in paths:
+        for interference in (True, False):
+            call = lambda p=path, i=interference: robot.track(p, check_interference=i)  # noqa: E731
+            ours, ref = on(robot, True, call), on(robot, False, call)
+            same_outcome(ours, ref)
+            outcomes.append(ref)
+    ours = on(robot, True, lambda: closure.solve(robot, np.full(6, 0.15)))
+    ref = on(robot, False, lambda: closure.solve(robot, np.full(6, 0.15)))
+    same_outcome(getattr(ours, "q", ours), getattr(ref, "q", ref))
+    if constant == "MAX_JOINT_STEP":
+        assert any("a joint would turn" in str(o) for o in outcomes)
+
+
+def random_robot(rng):
+    name = rng.choice(["trefoil", "figure_eight", "trefoil_mirror", "unknot", "torus_2_5"])
+    knot = catalog.get(str(name))
+    options = {}
+    if rng.random() < 0.4:
+        options["joint_limits"] = (-0.4, 0.4)
+    if rng.random() < 0.5:
+        options["cut"] = int(rng.integers(knot.n))
+        options["fixed_link"] = int(rng.integers(knot.n))
+    robot = lkm_pin.KnotManipulator(knot, **options)
+    sets = lkm_pin.admissible_active_sets(robot, limit=200)
+    if sets and rng.random() < 0.5:
+        robot.set_active(str(rng.choice(sets)))
+    return robot
+
+
+def test_compiled_and_python_agree_on_random_robots_and_paths():
+    rng = np.random.default_rng(20261214)
+    compared = 0
+    for _ in range(12):
+        robot = random_robot(rng)
+        na = robot.n - 6
+        starts = [None]
+        modes = on(robot, False, lambda r=robot: r.assembly_modes(np.zeros(r.n - 6), starts=16))
+        if not isinstance(modes, Exception) and len(modes) > 1:
+            starts.append(modes[1])  # another assembly mode at home
+        for q_start in starts:
+            amplitude = rng.uniform(-1.0, 1.0, na) * rng.choice([0.2, 0.8, 2.0])
+            rows = int(rng.choice([3, 20, 60]))
+            s = np.linspace(0.0, 1.0, rows)[:, None]
+            path = s * amplitude + 0.05 * np.sin(7.0 * s) * rng.uniform(-1.0, 1.0, na)
+            path -= path[0]
+            for interference in (True, False):
+                call = lambda r=robot, p=path, q=q_start, i=interference: r.track(  # noqa: E731
+                    p, q, check_interference=i
+                )
+                ours, ref = on(robot, True, call), on(robot, False, call)
+                same_outcome(ours, ref, atol=1e-9)
+                compared += 1
+            a = rng.uniform(-0.3, 0.3, na)
+            call = lambda r=robot, a=a, q=q_start: closure.solve(r, a, q)  # noqa: E731
+            ours, ref = on(robot, True, call), on(robot, False, call)
+            same_outcome(getattr(ours, "q", ours), getattr(ref, "q", ref), atol=1e-9)
+    assert compared >= 24
