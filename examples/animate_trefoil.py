@@ -6,11 +6,10 @@ Run: python examples/animate_trefoil.py [--seconds N] [--live]
 from __future__ import annotations
 
 import argparse
-import time
 
 import lkm_pin
 from lkm_pin import closure
-from lkm_pin.viewer import Viewer
+from lkm_pin.viewer import Viewer, wait_forever
 
 
 def main() -> None:
@@ -30,12 +29,7 @@ def main() -> None:
     with Viewer(robot) as viewer:
         print(f"open {viewer.url}  (Controls > Animations to replay)")
         viewer.play(configurations, fps=30, live=args.live)
-        try:
-            deadline = None if args.seconds is None else time.monotonic() + args.seconds
-            while deadline is None or time.monotonic() < deadline:
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        wait_forever(viewer, seconds=args.seconds)
 
 
 if __name__ == "__main__":

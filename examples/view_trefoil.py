@@ -6,10 +6,9 @@ Run: python examples/view_trefoil.py [--seconds N]
 from __future__ import annotations
 
 import argparse
-import time
 
 import lkm_pin
-from lkm_pin.viewer import Viewer
+from lkm_pin.viewer import Viewer, wait_forever
 
 
 def main() -> None:
@@ -28,12 +27,7 @@ def main() -> None:
         viewer.show_twist(robot.end_effector_twist([1, 2, 3, 4, 5, 6]))
 
         # 4. Serve until Ctrl-C (or --seconds).
-        try:
-            deadline = None if args.seconds is None else time.monotonic() + args.seconds
-            while deadline is None or time.monotonic() < deadline:
-                time.sleep(0.2)
-        except KeyboardInterrupt:
-            pass
+        wait_forever(viewer, seconds=args.seconds)
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
 
-#define LKM_KERNEL_VERSION 1
+#define LKM_KERNEL_VERSION 2
 
 namespace {
 
@@ -222,7 +222,6 @@ struct Tracker {
   Eigen::FullPivLU<Mat6> lu;
   Mat6 reference;
   double s_max = 0.0, s_min = 0.0, sigma = 0.0, det_sign = 0.0;
-  int svds = 1;
 
   Tracker(Problem& problem, const double* q_pin, const double* q_loop, const double* lo,
           const double* hi, bool interference, ClearanceFn fn, double clear, double diam,
@@ -329,8 +328,7 @@ struct Tracker {
     for (int k = 0; k < 6; ++k) an[passive_loop[k]] += moved[k];
     if (!p.converged(raw, merit)) {
       p.evaluate(qn);
-      const int it = newton(p, qn, an.data(), passive_loop, p.s.corrector_iterations, true);
-      (void)it;
+      newton(p, qn, an.data(), passive_loop, p.s.corrector_iterations, true);
       if (!p.converged()) {
         out.code = CORRECTOR, out.a = p.raw;
         return out;
@@ -369,10 +367,7 @@ struct Tracker {
     const double gap = (jp - reference).norm();
     double s = (s_min - gap) / (s_max + gap);
     const bool exact = s < std::max(p.s.track_singular_tolerance, 0.5 * sigma);
-    if (exact) {
-      s = sigma_ratio(jp);
-      ++svds;
-    }
+    if (exact) s = sigma_ratio(jp);
     const double det = lun.determinant();
     const double sign = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
     if (sign != det_sign) {
@@ -461,8 +456,6 @@ LKM_API void* lkm_problem_new(int njoints, const int* types, const int* parents,
 }
 
 LKM_API void lkm_problem_free(void* handle) { delete static_cast<Problem*>(handle); }
-
-LKM_API int lkm_problem_nq(void* handle) { return static_cast<Problem*>(handle)->model.nq; }
 
 // The closure error (6) and its derivative (6 x nv, row-major) at q.
 LKM_API int lkm_evaluate(void* handle, const double* q, double* error, double* derivative) try {
@@ -574,11 +567,8 @@ LKM_API void* lkm_tracker_new(void* handle, const double* q_pin, const double* a
 
 LKM_API void lkm_tracker_free(void* tracker) { delete static_cast<Tracker*>(tracker); }
 
-// sigma of the reference, number of SVDs, clearance on record.
-LKM_API void lkm_tracker_state(void* tracker, double* state) {
-  const Tracker& t = *static_cast<Tracker*>(tracker);
-  state[0] = t.sigma, state[1] = t.svds, state[2] = t.clearance;
-}
+// sigma_min / sigma_max of the singularity monitor's reference (at the start: exact).
+LKM_API double lkm_tracker_sigma(void* tracker) { return static_cast<Tracker*>(tracker)->sigma; }
 
 LKM_API double lkm_tracker_exact_sigma(void* tracker) try {
   return static_cast<Tracker*>(tracker)->exact_sigma();

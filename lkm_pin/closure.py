@@ -674,7 +674,6 @@ class _Tracker:
         self._refresh()
         self._set_reference(problem.paper_passive(self.J[:, problem.passive_v]))
         self.det_sign = float(np.sign(self.lu.determinant()))
-        self.svds = 1
 
     def _refresh(self) -> None:
         """J and the LU of J_p at the current solution (kinematics already evaluated)."""
@@ -818,7 +817,6 @@ class _Tracker:
         exact = sigma < max(TRACK_SINGULAR_TOLERANCE, 0.5 * self.sigma)
         if exact:
             sigma = _sigma_ratio(jp)
-            self.svds += 1
         if float(np.sign(lu.determinant())) != self.det_sign:
             return f"singular: det J_p changes sign within the step (sigma_min {sigma:.3g})"
         if sigma < TRACK_SINGULAR_TOLERANCE:
@@ -969,7 +967,7 @@ def _track_compiled(
         _diameter(robot.joint_positions(q0)),
         CLEARANCE_MARGIN * robot.knot.scale,
     )
-    sigma = tracker.state()[0]
+    sigma = tracker.sigma()
     if sigma < TRACK_SINGULAR_TOLERANCE:
         raise TrackingError(
             "J_p is (nearly) singular at q_start", 0, sigma, np.empty((0, robot.n)), q0.copy()

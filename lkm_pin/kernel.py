@@ -40,21 +40,20 @@ _D = ctypes.c_double
 CLEARANCE_CALLBACK = ctypes.CFUNCTYPE(_D, ctypes.POINTER(_D))
 
 #: The C interface this module drives (LKM_KERNEL_VERSION in _kernel.cpp).
-KERNEL_VERSION = 1
+KERNEL_VERSION = 2
 
 _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "lkm_kernel_version": (_I, []),
     "lkm_pinocchio_version": (ctypes.c_char_p, []),
     "lkm_problem_new": (_P, [_I, _P, _P, _P, _P, _I, _P, _I, _P, _P, _P, _I, _P, _P, _P]),
     "lkm_problem_free": (None, [_P]),
-    "lkm_problem_nq": (_I, [_P]),
     "lkm_evaluate": (_I, [_P, _P, _P, _P]),
     "lkm_problem_bind": (_I, [_P, _P, _P, _P, _P, _P, _P, _P, _P]),
     "lkm_solve": (_I, [_P, _I]),
     "lkm_solve_from_home": (_I, [_P, _I]),
     "lkm_tracker_new": (_P, [_P, _P, _P, _P, _P, _P, _P, _I, CLEARANCE_CALLBACK, _D, _D, _D]),
     "lkm_tracker_free": (None, [_P]),
-    "lkm_tracker_state": (None, [_P, _P]),
+    "lkm_tracker_sigma": (_D, [_P]),
     "lkm_tracker_exact_sigma": (_D, [_P]),
     "lkm_tracker_angles": (None, [_P, _P]),
     "lkm_tracker_run": (_I, [_P, _P, _I, _I, _P, _P]),
@@ -320,7 +319,6 @@ class KernelTracker:
         )
         _check(self.handle, "starting the tracker")
         self.report = np.zeros(3)
-        self._state = np.zeros(3)
 
     def __del__(self) -> None:
         handle = getattr(self, "handle", None)
@@ -328,10 +326,9 @@ class KernelTracker:
             self._lib.lkm_tracker_free(handle)
             self.handle = None
 
-    def state(self) -> tuple[float, int, float]:
-        """(sigma of the singularity monitor's reference, SVDs computed, clearance on record)."""
-        self._lib.lkm_tracker_state(self.handle, _address(self._state))
-        return float(self._state[0]), int(self._state[1]), float(self._state[2])
+    def sigma(self) -> float:
+        """sigma_min / sigma_max of the singularity monitor's reference (exact at the start)."""
+        return float(self._lib.lkm_tracker_sigma(self.handle))
 
     def exact_sigma(self) -> float:
         """sigma_min / sigma_max of the normalised J_p at the current configuration."""

@@ -657,10 +657,11 @@ def snapshot(
     return target
 
 
-def wait_forever(viewer: Viewer, message: str = "") -> None:
-    """Keep serving until Ctrl-C (the CLI's ``lkm view``)."""
+def wait_forever(viewer: Viewer, message: str = "", seconds: float | None = None) -> None:
+    """Keep serving until Ctrl-C (the CLI's ``lkm view``), or for ``seconds`` at most."""
     if message:
         print(message, flush=True)
+    deadline = None if seconds is None else time.monotonic() + seconds
     with contextlib.suppress(KeyboardInterrupt):
-        while True:
-            time.sleep(1.0)
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2)
