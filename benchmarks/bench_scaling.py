@@ -2,7 +2,7 @@
 
 Run: python benchmarks/bench_scaling.py
 
-The knots are the paper's trefoil grown by corner moves (lkm_pin.catalog.grow,
+The knots are the paper's trefoil grown by corner moves (lkm_pin.knots.catalog.grow,
 seed 0) to about 12, 24, 48 and 96 sticks; every one is a trefoil with a
 full-rank loop Jacobian at home. For each it times (median of repeats, in this
 run) the loop Jacobian, the velocity analysis (joint_rates) and a closure solve
@@ -16,7 +16,7 @@ import numpy as np
 from timing import median_time
 
 import lkm_pin
-from lkm_pin import catalog
+from lkm_pin.knots import catalog
 
 
 def main() -> None:

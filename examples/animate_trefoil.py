@@ -9,7 +9,7 @@ import argparse
 
 import lkm_pin
 from lkm_pin import closure
-from lkm_pin.viewer import Viewer, wait_forever
+from lkm_pin.view import Viewer, wait_forever
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 import lkm_pin
-from lkm_pin.viewer import Viewer, wait_forever
+from lkm_pin.view import Viewer, wait_forever
 
 
 def main() -> None:

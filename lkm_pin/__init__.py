@@ -1,6 +1,8 @@
 """lkm-pin: lattice knots as closed-loop revolute manipulators, analysed with Pinocchio."""
 
-from .closure import ClosureResult, SingularityReport
+from .analysis.closure import ClosureResult
+from .analysis.singularity import SingularityReport
+from .analysis.velocity import Mobility
 from .errors import (
     ActiveSetError,
     ClosureConditionError,
@@ -10,14 +12,14 @@ from .errors import (
     LKMError,
     NotClosedError,
     SingularActiveSetError,
+    StopReason,
     TrackingError,
     URDFError,
     ViewerError,
 )
-from .lattice import LatticeKnot, trefoil
+from .knots import LatticeKnot, trefoil
 from .manipulator import KnotManipulator, load_urdf
 from .screws import Twist
-from .velocity import Mobility, admissible_active_sets
 
 __version__ = "0.1.0"
 
@@ -35,12 +37,12 @@ __all__ = [
     "NotClosedError",
     "SingularActiveSetError",
     "SingularityReport",
+    "StopReason",
     "TrackingError",
     "Twist",
     "URDFError",
     "ViewerError",
     "__version__",
-    "admissible_active_sets",
     "load_urdf",
     "trefoil",
 ]

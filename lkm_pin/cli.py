@@ -30,17 +30,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from . import __version__, kernel
-from .closure import assembly_modes, closure_problem, demo_path, line_path, solve, track
+from . import __version__
+from .analysis.closure import assembly_modes, solve
+from .analysis.workspace import plot as plot_workspace
 from .errors import InputError, LKMError, TrackingError
-from .lattice import trefoil
+from .knots import trefoil
 from .manipulator import KnotManipulator, load_urdf
 from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
 from .progress import ProgressBar
-from .velocity import admissible_active_sets
 
 if TYPE_CHECKING:
-    from .viewer import Viewer
+    from .view import Viewer
 
 #: Printed as 0: values below this (relative to the largest printed with them).
 PRINT_ZERO = 1e-9
@@ -86,7 +86,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
                 args.knot,
                 f"no {', '.join(lengths)} with it (the lengths size the paper's trefoil)",
             )
-        from . import catalog
+        from .knots import catalog
 
         return KnotManipulator(
             catalog.get(args.knot), active=args.active, cut=args.cut, link_radius=link_radius
@@ -197,18 +197,12 @@ def cmd_info(args: argparse.Namespace) -> int:
     print("loop Jacobian at home, columns A..L, rows (w; v_O):")
     with np.printoptions(suppress=True, linewidth=160, precision=6):
         print(robot.loop_jacobian())
-    sets = admissible_active_sets(robot)
+    sets = robot.admissible_active_sets()
     candidates = math.comb(robot.n, 6)
     print(
         f"admissible active sets at home: {len(sets)} of the {candidates} candidates, e.g. "
         + ", ".join(sets[:8])
     )
-    problem = closure_problem(robot)
-    if problem.compiled() is not None:
-        print("closure solve and tracking: compiled kernels")
-    else:
-        why = problem.kernel_unavailable or kernel.unavailable_reason()
-        print(f"closure solve and tracking: Python implementation ({why})")
     return 0
 
 
@@ -220,7 +214,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
     """Close the loop for given active angles and print the configuration."""
     robot = _robot_from_args(args)
     if args.modes:
-        modes = assembly_modes(robot, args.angles, starts=args.starts)
+        modes = assembly_modes(robot.loop, robot.actuation, args.angles, starts=args.starts)
         print(
             f"{len(modes)} assembly modes found from {args.starts + 1} starts "
             "(a search, not a completeness proof):"
@@ -232,7 +226,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
                 f"sigma_min/sigma_max of J_p {mode.smallest_singular_value:.4g}"
             )
         return 0
-    result = solve(robot, args.angles, args.guess)
+    result = solve(robot.loop, robot.actuation, args.angles, args.guess)
     print(f"closed configuration (loop order, rad):\n  {_labelled(robot, result.q)}")
     print(
         f"closure error {result.error_norm:.2e} after {result.iterations} iterations; "
@@ -245,11 +239,11 @@ def _read_path(
     robot: KnotManipulator, spec: str, rows: int, target: list[float] | None
 ) -> np.ndarray:
     if spec == "demo":
-        return demo_path(robot, rows)
+        return robot.demo_path(rows)
     if spec == "line":
         if target is None:
             raise InputError("--to", None, "the target active angles of the line path")
-        return line_path(robot, target, rows)
+        return robot.line_path(target, rows)
     path = Path(spec)
     if not path.is_file():
         raise InputError("--path", spec, "'demo', 'line' or an existing CSV or JSON file")
@@ -295,7 +289,7 @@ def cmd_track(args: argparse.Namespace) -> int:
     path = _read_path(robot, args.path, args.rows, args.to)
     progress = None if args.no_progress or len(path) < PROGRESS_ROWS else ProgressBar("tracking")
     try:
-        configurations = track(robot, path, progress=progress)
+        configurations = robot.track(path, progress=progress)
         status = 0
     except TrackingError as exc:
         print(f"lkm track: {exc}", file=sys.stderr)
@@ -353,13 +347,13 @@ def cmd_singular(args: argparse.Namespace) -> int:
         f"  det J_p = {report.jp_determinant:.6g} [length^3], condition {report.condition:.6g}"
         + ("  -> SINGULAR" if report.jp_singular else "")
     )
-    sets = admissible_active_sets(robot, args.q)
+    sets = robot.admissible_active_sets(args.q)
     print(f"admissible active sets here: {len(sets)}, e.g. " + ", ".join(sets[:8]))
     return 0
 
 
 def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
-    from .viewer import Viewer
+    from .view import Viewer
 
     if args.port is not None and not 1 <= args.port <= 65535:
         raise InputError("--port", args.port, "a TCP port 1..65535")
@@ -377,7 +371,7 @@ def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
 
 def cmd_view(args: argparse.Namespace) -> int:
     """Serve the manipulator in a Meshcat scene until Ctrl-C."""
-    from .viewer import wait_forever
+    from .view import wait_forever
 
     robot, viewer = _viewer_for(args)
     with viewer:
@@ -397,7 +391,7 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 def cmd_snapshot(args: argparse.Namespace) -> int:
     """Render the scene to a PNG with headless Chromium."""
-    from .viewer import snapshot
+    from .view import snapshot
 
     robot, viewer = _viewer_for(args)
     with viewer:
@@ -438,16 +432,13 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     """Sample the end-effector workspace, print the summary, write the plot."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from . import workspace
-
     _check_writable(args.plot, "--plot")
     robot = _robot_from_args(args)
     limits = _workspace_limits(robot, args.limit, args.joint_limit)
     progress = False if args.no_progress else None
     with contextlib.ExitStack() as stack:
         pool = stack.enter_context(ProcessPoolExecutor(args.workers)) if args.workers > 1 else None
-        result = workspace.sample(
-            robot,
+        result = robot.sample_workspace(
             args.samples,
             args.range,
             limits,
@@ -464,13 +455,13 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     print(f"{robot.knot.name or 'lattice knot'}, active {robot.active}; joint limits {limit_text}")
     print(result.summary)
     if args.plot:
-        print(f"wrote {workspace.plot(result, robot, args.plot)}")
+        print(f"wrote {plot_workspace(result, robot.loop, robot.actuation, args.plot)}")
     return 0
 
 
 def cmd_knots(args: argparse.Namespace) -> int:
     """List the catalogue: sticks, knot type, mobility."""
-    from . import catalog
+    from .knots import catalog
 
     print(f"{'name':<16}{'sticks':>7}  {'type':<16}{'mobility':>10}  source")
     for name in catalog.names():
@@ -496,7 +487,7 @@ def _read_vertices(spec: str) -> np.ndarray:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     """Identify the knot type of a lattice polygon given by its vertices."""
-    from .lattice import LatticeKnot
+    from .knots import LatticeKnot
 
     knot = LatticeKnot.from_vertices(_read_vertices(args.file), name=Path(args.file).stem)
     kind = knot.knot_type()

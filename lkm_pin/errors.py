@@ -7,7 +7,20 @@ message. Errors about bad input also derive from :class:`ValueError`.
 
 from __future__ import annotations
 
+import enum
 from collections.abc import Sequence
+
+
+class StopReason(enum.Enum):
+    """Why path tracking stopped: the kind of obstacle, for programs to act on."""
+
+    SINGULARITY = "singularity"
+    INTERFERENCE = "interference"
+    JOINT_LIMIT = "joint limit"
+    NO_CONVERGENCE = "no convergence"
+
+    def __str__(self) -> str:
+        return self.value
 
 
 class LKMError(Exception):
@@ -167,7 +180,8 @@ class TrackingError(LKMError):
     """Path tracking stopped before the end of the path.
 
     Attributes:
-        reason: Why it stopped (approaching singularity, corrector failure...).
+        reason: What stopped it, a :class:`StopReason`.
+        detail: The cause in words ("sigma_min / sigma_max of J_p would fall to 9.2e-05").
         step: Index of the path row that could not be reached.
         smallest_singular_value: sigma_min / sigma_max of the normalised J_p at
             the nearest approach, ``last_configuration``.
@@ -179,7 +193,8 @@ class TrackingError(LKMError):
 
     def __init__(
         self,
-        reason: str,
+        reason: StopReason,
+        detail: str,
         step: int,
         smallest_singular_value: float,
         configurations: object,
@@ -187,29 +202,18 @@ class TrackingError(LKMError):
         links: tuple[str, str] | None = None,
     ) -> None:
         super().__init__(
-            f"tracking stopped before path row {step}: {reason}; the furthest configuration "
-            f"reached has smallest singular value of J_p {smallest_singular_value:.3g} "
-            "(rows tracked so far are in .configurations, the furthest point in "
-            ".last_configuration)"
+            f"tracking stopped before path row {step}: {reason.value}: {detail}; the furthest "
+            f"configuration reached has smallest singular value of J_p "
+            f"{smallest_singular_value:.3g} (rows tracked so far are in .configurations, the "
+            "furthest point in .last_configuration)"
         )
         self.reason = reason
+        self.detail = detail
         self.step = step
         self.smallest_singular_value = smallest_singular_value
         self.configurations = configurations
         self.last_configuration = last_configuration
         self.links = links
-
-    @property
-    def kind(self) -> str:
-        """'singularity', 'interference', 'joint limit' or 'no convergence'."""
-        for prefix, kind in (
-            ("singular", "singularity"),
-            ("interference", "interference"),
-            ("limits", "joint limit"),
-        ):
-            if self.reason.startswith(prefix):
-                return kind
-        return "no convergence"
 
 
 class ViewerError(LKMError):

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .lattice import trefoil
+from .knots import trefoil
 from .manipulator import KnotManipulator
 
 #: The paper's link lengths a, b, c [units].

@@ -17,7 +17,7 @@ import pytest
 import lkm_pin
 from lkm_pin import kernel
 from lkm_pin.cli import PROGRESS_ROWS, main
-from lkm_pin.viewer import find_chromium
+from lkm_pin.view import find_chromium
 
 
 def test_report_prints_cases_and_marks_the_one_disagreement(capsys):
@@ -163,7 +163,8 @@ def _servers_of(pid: int) -> list[str]:
             state = (entry / "stat").read_text().split()[2]
         except OSError:
             continue
-        if "lkm_pin.meshcat_server" in command and f"--parent {pid}" in command and state != "Z":
+        server = "lkm_pin.view.meshcat_server" in command
+        if server and f"--parent {pid}" in command and state != "Z":
             found.append(command)
     return found
 
@@ -227,7 +228,7 @@ def test_knots_lists_the_catalogue(capsys):
 
 def test_identify_reads_vertices(tmp_path, capsys):
     """Lkm identify FILE.csv names the figure-eight and its mobility."""
-    from lkm_pin.catalog import FIGURE_EIGHT_POINTS
+    from lkm_pin.knots.catalog import FIGURE_EIGHT_POINTS
 
     path = tmp_path / "f8.csv"
     path.write_text("x,y,z\n" + "\n".join(",".join(map(str, p)) for p in FIGURE_EIGHT_POINTS))

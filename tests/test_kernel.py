@@ -17,8 +17,9 @@ import pytest
 from conftest import kernel_required
 
 import lkm_pin
-from lkm_pin import catalog, closure, kernel
+from lkm_pin import closure, kernel
 from lkm_pin.errors import ClosureError, TrackingError
+from lkm_pin.knots import catalog
 
 
 @pytest.fixture(autouse=True)

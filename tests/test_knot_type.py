@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lkm_pin
-from lkm_pin import catalog
 from lkm_pin.errors import KnotGeometryError
-from lkm_pin.knot_type import KNOT_TABLE, identify, planar_diagram
+from lkm_pin.knots import catalog
+from lkm_pin.knots.knot_type import KNOT_TABLE, identify, planar_diagram
 from reference import paper_jacobian, poe_reference
 
 
@@ -77,7 +77,7 @@ def test_identification_is_invariant_under_lattice_rotations_and_reversal(name):
 
 def test_projections_are_checked_for_genericity():
     """Projecting along a lattice axis is refused (sticks overlap), a random one is accepted."""
-    from lkm_pin.knot_type import ProjectionError
+    from lkm_pin.knots.knot_type import ProjectionError
 
     with pytest.raises(ProjectionError):
         planar_diagram(catalog.get("trefoil"), np.eye(3))

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin import viewer as viewer_module
 from lkm_pin.errors import ViewerError
-from lkm_pin.viewer import CAMERA_DISTANCE, SCENE_SIZE, VIEW_FROM, Viewer, snapshot
+from lkm_pin.view import viewer as viewer_module
+from lkm_pin.view.viewer import CAMERA_DISTANCE, SCENE_SIZE, VIEW_FROM, Viewer, snapshot
 
 #: Field of view of Meshcat's default (three.js) perspective camera [deg].
 MESHCAT_FOV = 75.0
@@ -85,7 +85,7 @@ def test_server_dies_with_its_owner(tmp_path):
     """A killed owner process (no atexit handlers run) does not leave its server behind."""
     script = (
         "import os, lkm_pin\n"
-        "from lkm_pin.viewer import Viewer\n"
+        "from lkm_pin.view import Viewer\n"
         "v = Viewer(lkm_pin.KnotManipulator(lkm_pin.trefoil()))\n"
         "print(v.server_pid, flush=True)\n"
         "os._exit(0)\n"

@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ClosureConditionError, KnotGeometryError
+from ..errors import ClosureConditionError, KnotGeometryError
 
 if TYPE_CHECKING:
     from .knot_type import KnotType
@@ -333,7 +333,7 @@ class LatticeKnot:
         return float(self.turning_angles.sum())
 
     def knot_type(self, seed: int = 0) -> KnotType:
-        """Invariants and name of this knot; see :func:`lkm_pin.knot_type.identify`.
+        """Invariants and name of this knot; see :func:`lkm_pin.knots.knot_type.identify`.
 
         Needs the ``knots`` extra (spherogram).
         """

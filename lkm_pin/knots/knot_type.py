@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import LKMError
+from ..errors import LKMError
 from .lattice import LatticeKnot
 
 #: Crossings closer than this (fraction of a stick) to a stick end, or two

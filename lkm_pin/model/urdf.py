@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import URDFError
-from .lattice import LatticeKnot
+from ..errors import URDFError
+from ..knots import LatticeKnot
 
 #: XML namespace of the closure extension element.
 NAMESPACE = "urn:lkm-pin:loop:1"
@@ -104,6 +104,38 @@ class TreeLayout:
     def closed_link(self) -> int:
         """The link k+1 that the weld closes (ghost in branch 1, real in branch 2)."""
         return (self.cut + 1) % self.n
+
+    def link_origins(self, vertices: NDArray[np.float64]) -> dict[int, NDArray[np.float64]]:
+        """Each link's frame origin (its tree parent joint; the root at the origin) at home."""
+        origins: dict[int, NDArray[np.float64]] = {self.fixed_link: np.zeros(3)}
+        for j in self.forward[:-1]:
+            origins[(j + 1) % self.n] = vertices[j]
+        for j in self.backward:
+            origins[j] = vertices[j]
+        return origins
+
+    def link_joint(self, k: int) -> int | None:
+        """The loop joint whose tree child is link k (None for the root)."""
+        if k == self.fixed_link:
+            return None
+        return (k - 1) % self.n if (k - 1) % self.n in self.forward[:-1] else k
+
+
+def stick_inertia(
+    knot: LatticeKnot, k: int, radius: float, density: float
+) -> tuple[float, NDArray[np.float64], list[float]]:
+    """Mass, centre (fixed frame, home) and principal moments of link k's solid cylinder.
+
+    The moments are about the centre along x, y, z (the stick lies along one of them):
+    m r^2 / 2 along the stick, m (3 r^2 + l^2) / 12 across it.
+    """
+    start, stick = knot.vertices[(k - 1) % knot.n], knot.sticks[(k - 1) % knot.n]
+    length = float(np.linalg.norm(stick))
+    mass = density * math.pi * radius**2 * length
+    across = mass * (3.0 * radius**2 + length**2) / 12.0
+    moments = [across, across, across]
+    moments[int(np.argmax(np.abs(stick)))] = 0.5 * mass * radius**2
+    return mass, start + 0.5 * stick, moments
 
 
 def default_cut(n: int, fixed_link: int) -> int:
@@ -171,11 +203,7 @@ def build_urdf(
     _material(robot, "active_joint", ACTIVE_RGBA)
     _material(robot, "passive_joint", PASSIVE_RGBA)
 
-    origins: dict[int, NDArray[np.float64]] = {fixed_link: np.zeros(3)}
-    for j in layout.forward[:-1]:
-        origins[(j + 1) % n] = vertices[j]
-    for j in layout.backward:
-        origins[j] = vertices[j]
+    origins = layout.link_origins(vertices)
     # Joint spheres: on the tree child of each joint; the cut joint's on the real link k+1.
     sphere_owner = {(j + 1) % n: j for j in layout.forward[:-1]}
     sphere_owner.update({j: j for j in layout.backward})
@@ -183,15 +211,11 @@ def build_urdf(
 
     def add_link(k: int) -> None:
         link = ET.SubElement(robot, "link", name=link_name(k))
-        start, stick = vertices[(k - 1) % n], sticks[(k - 1) % n]
+        stick = sticks[(k - 1) % n]
         length = float(np.linalg.norm(stick))
-        centre = start + 0.5 * stick - origins[k]
         axis = int(np.argmax(np.abs(stick)))
-        mass = density * math.pi * link_radius**2 * length
-        along = 0.5 * mass * link_radius**2
-        across = mass * (3.0 * link_radius**2 + length**2) / 12.0
-        moments = [across, across, across]
-        moments[axis] = along
+        mass, centre, moments = stick_inertia(knot, k, link_radius, density)
+        centre = centre - origins[k]
         inertial = ET.SubElement(link, "inertial")
         _origin(inertial, centre)
         ET.SubElement(inertial, "mass", value=_fmt(mass))

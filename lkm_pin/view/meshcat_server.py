@@ -1,6 +1,6 @@
 """A Meshcat server bound to one address, that exits when its parent process does.
 
-Run by :class:`lkm_pin.viewer.Viewer` as ``python -m lkm_pin.meshcat_server``.
+Run by :class:`lkm_pin.view.viewer.Viewer` as ``python -m lkm_pin.view.meshcat_server``.
 It is meshcat's own ``ZMQWebSocketBridge`` with two changes: the web server
 listens on the given host only (meshcat's listens on every interface), and a
 watchdog thread ends the process once its parent has gone, so that no server

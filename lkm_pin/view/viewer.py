@@ -42,12 +42,12 @@ import zmq
 from numpy.typing import ArrayLike, NDArray
 from pinocchio.visualize import MeshcatVisualizer
 
-from .errors import InputError, ViewerError
-from .manipulator import as_real_array
+from ..errors import InputError, ViewerError
+from ..inputs import as_real_array
 
 if TYPE_CHECKING:
-    from .manipulator import KnotManipulator
-    from .screws import Twist
+    from ..manipulator import KnotManipulator
+    from ..screws import Twist
 
 #: Seconds to wait for a Meshcat server to start or answer.
 SERVER_TIMEOUT = 30.0
@@ -78,14 +78,14 @@ ROOT = "lkm"
 
 
 class _Server:
-    """A ``lkm_pin.meshcat_server`` subprocess and its URLs."""
+    """A ``lkm_pin.view.meshcat_server`` subprocess and its URLs."""
 
     def __init__(self, host: str, port: int | None, zmq_port: int | None, timeout: float) -> None:
         args = [
             sys.executable,
             "-u",
             "-m",
-            "lkm_pin.meshcat_server",
+            "lkm_pin.view.meshcat_server",
             "--host",
             host,
             "--parent",
@@ -374,9 +374,10 @@ class Viewer:
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
             self.meshcat = meshcat.Visualizer(zmq_url=zmq_url)
         model = robot.model
+        # The URDF's visual geometry (sticks, red and grey joint spheres); the collision
+        # model is the loop model's own capsules.
         self.visual_model = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.VISUAL)
-        collision = pin.buildGeomFromUrdfString(model, robot.urdf, pin.GeometryType.COLLISION)
-        self.visualizer = MeshcatVisualizer(model, collision, self.visual_model)
+        self.visualizer = MeshcatVisualizer(model, robot.loop.geometry, self.visual_model)
         self.visualizer.initViewer(viewer=self.meshcat)
         self.visualizer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
         self._axes, self._labels = axes, labels

@@ -2,7 +2,7 @@
 
 :func:`sample` draws n active inputs uniformly within +-active_range of home,
 and for each one tracks the straight line of active angles from home to it
-(:func:`lkm_pin.closure.track`, steps of at most :data:`STEP` rad). A sample is
+(:func:`lkm_pin.analysis.closure.track`, steps of at most :data:`STEP` rad). A sample is
 kept when the whole line is tracked: the configuration it ends at is closed,
 on the home branch (continuation never jumps branches), interference-free
 all along (so the knot type is that of home) and within the joint limits. A
@@ -12,7 +12,8 @@ singularity, an interference, a joint limit, or when the corrector fails.
 The samples are drawn from the seed before any work is shared out, and the
 results are put back in sample order, so the same seed gives the same result
 whatever the executor. Work goes to any ``concurrent.futures.Executor`` as
-chunks; each worker rebuilds the manipulator from its URDF text.
+chunks; each worker builds its own loop model from the URDF text (one per
+thread), so that pools and clusters share nothing but text.
 
 Needs scipy (convex hull); the plot needs matplotlib: ``pip install lkm-pin[workspace]``.
 """
@@ -26,18 +27,17 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import InputError, LKMError, TrackingError
-from .manipulator import as_real_array
-from .progress import ProgressBar
-
-if TYPE_CHECKING:
-    from .manipulator import KnotManipulator, LimitSpec
+from ..errors import InputError, LKMError, StopReason, TrackingError
+from ..inputs import as_real_array, check_count
+from ..model import Actuation, LoopModel
+from ..progress import ProgressBar
+from .closure import track
+from .kinematics import compute_end_effector_placement
 
 #: Largest step of active angles between tracked rows on the way to a sample [rad].
 STEP = 0.05
@@ -46,7 +46,7 @@ CHUNK = 64
 #: Runs with at least this many samples show a progress bar (unless progress=False).
 PROGRESS_SAMPLES = 1000
 #: Rejection reasons, in the order the summary lists them.
-REASONS = ("singularity", "interference", "joint limit", "no convergence")
+REASONS = tuple(StopReason)
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class WorkspaceSummary:
     Attributes:
         samples: Active inputs drawn.
         kept: Samples reached from home on one branch, interference-free, within limits.
-        rejected: Count of rejected samples per reason.
+        rejected: Count of rejected samples per :class:`~lkm_pin.errors.StopReason`.
         position_min: Smallest end-effector position per axis [length].
         position_max: Largest end-effector position per axis [length].
         max_rotation: Largest rotation of the end-effector from its home orientation [rad].
@@ -69,7 +69,7 @@ class WorkspaceSummary:
 
     samples: int
     kept: int
-    rejected: dict[str, int]
+    rejected: dict[StopReason, int]
     position_min: NDArray[np.float64]
     position_max: NDArray[np.float64]
     max_rotation: float
@@ -93,7 +93,7 @@ class WorkspaceSummary:
             f"{self.samples} samples of the active angles within +-"
             + ", ".join(f"{r:g}" for r in np.unique(self.active_range))
             + f" rad of home; kept {self.kept} ({100 * (1 - self.rejected_fraction):.1f} %)",
-            "rejected: " + ", ".join(f"{k} {v}" for k, v in self.rejected.items() if v)
+            "rejected: " + ", ".join(f"{k.value} {v}" for k, v in self.rejected.items() if v)
             if any(self.rejected.values())
             else "rejected: none",
             f"stick radius {self.link_radius:g}, interference "
@@ -119,7 +119,7 @@ class WorkspaceResult:
         positions: (k, 3) end-effector positions [length].
         configurations: (k, n) closed configurations, loop order [rad].
         active: (k, n - 6) active inputs of the kept samples [rad].
-        reasons: Per drawn sample, "" if kept or the rejection reason.
+        reasons: Per drawn sample, None if kept or the rejection reason.
         summary: The figures.
     """
 
@@ -127,47 +127,48 @@ class WorkspaceResult:
     positions: NDArray[np.float64]
     configurations: NDArray[np.float64]
     active: NDArray[np.float64]
-    reasons: tuple[str, ...]
+    reasons: tuple[StopReason | None, ...]
     summary: WorkspaceSummary = field(repr=False)
 
 
-# One manipulator per worker thread (Pinocchio data must not be shared between threads).
+# One loop model per worker thread and URDF text.
 _LOCAL = threading.local()
 
 
-def _robot_from(urdf: str) -> KnotManipulator:
-    from .manipulator import KnotManipulator
-
-    cached = getattr(_LOCAL, "robot", None)
+def _loop_from(urdf: str) -> tuple[LoopModel, Actuation]:
+    cached = getattr(_LOCAL, "loop", None)
     if cached is None or cached[0] != urdf:
-        cached = (urdf, KnotManipulator.from_urdf(urdf))
-        _LOCAL.robot = cached
-    return cached[1]
+        loop, active = LoopModel.from_urdf(urdf)
+        actuation = Actuation(loop.labels, tuple(sorted(loop.labels.index(x) for x in active)))
+        cached = (urdf, loop, actuation)
+        _LOCAL.loop = cached
+    return cached[1], cached[2]
 
 
 def _work(
     urdf: str, samples: NDArray[np.float64], check_interference: bool
-) -> list[tuple[str, NDArray[np.float64] | None]]:
-    """Track home -> each sample; ("" , q) if reached, (reason, None) if not."""
-    robot = _robot_from(urdf)
-    out: list[tuple[str, NDArray[np.float64] | None]] = []
+) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
+    """Track home -> each sample; (None, q) if reached, (reason, None) if not."""
+    loop, actuation = _loop_from(urdf)
+    out: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
     for target in samples:
         rows = max(2, math.ceil(float(np.abs(target).max()) / STEP) + 1)
         path = np.linspace(0.0, 1.0, rows)[:, None] * target[None, :]
         try:
-            configurations = robot.track(path, check_interference=check_interference)
+            configurations = track(loop, actuation, path, check_interference=check_interference)
         except TrackingError as error:
-            out.append((error.kind, None))
+            out.append((error.reason, None))
             continue
-        out.append(("", configurations[-1]))
+        out.append((None, configurations[-1]))
     return out
 
 
 def sample(
-    robot: KnotManipulator,
+    loop: LoopModel,
+    actuation: Actuation,
     n: int,
     active_range: float | ArrayLike,
-    limits: LimitSpec = None,
+    limits: NDArray[np.float64] | None = None,
     seed: int = 0,
     executor: Executor | None = None,
     check_interference: bool = True,
@@ -176,22 +177,20 @@ def sample(
     """Sample the workspace of the end-effector (see the module docstring).
 
     Args:
-        robot: The manipulator.
+        loop: The loop model.
+        actuation: The actuation.
         n: Number of active inputs to draw.
         active_range: Half-width [rad] of the box of active angles around home,
             one value or one per active joint.
-        limits: Joint limits to honour instead of the robot's (any form
-            :class:`~lkm_pin.KnotManipulator` accepts); None keeps the robot's.
+        limits: (n, 2) joint limits to honour instead of the loop's; None keeps them.
         seed: Seed of the draw.
         executor: Where to run the chunks (default: in this process).
         check_interference: Reject samples whose path makes two links touch.
         progress: True or False to force a progress bar on stderr, a callback
             progress(done, total), or None for a bar from 1000 samples.
     """
-    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise InputError("n", n, "a positive number of samples")
-    n = int(n)
-    count = len(robot.active_indices)
+    n = check_count("n", n, 1, "a positive number of samples")
+    count = len(actuation.active)
     spread = as_real_array(active_range)
     if spread.shape not in ((), (count,)):
         spread = np.full(0, np.nan)
@@ -199,26 +198,25 @@ def sample(
     if not (np.isfinite(half).all() and (half > 0).all()):
         raise InputError("active_range", active_range, "positive finite half-widths [rad]")
     if limits is not None:
-        robot = robot.replace(joint_limits=limits)
+        loop = loop.replace(limits=limits)
+    urdf = loop.to_urdf(actuation.active)
     rng = np.random.default_rng(seed)
     targets = rng.uniform(-1.0, 1.0, (n, count)) * half
     chunks = [targets[i : i + CHUNK] for i in range(0, n, CHUNK)]
     report = _progress_callback(progress, n)
-    results: list[tuple[str, NDArray[np.float64] | None]] = []
+    results: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
     if executor is None:
         for chunk in chunks:
-            results += _work(robot.urdf, chunk, check_interference)
+            results += _work(urdf, chunk, check_interference)
             if report:
                 report(len(results), n)
     else:
-        futures = [
-            executor.submit(_work, robot.urdf, chunk, check_interference) for chunk in chunks
-        ]
+        futures = [executor.submit(_work, urdf, chunk, check_interference) for chunk in chunks]
         for future in futures:  # in submission order: deterministic
             results += future.result()
             if report:
                 report(len(results), n)
-    return _collect(robot, targets, results, half, check_interference)
+    return _collect(loop, actuation, targets, results, half, check_interference)
 
 
 def _progress_callback(
@@ -232,19 +230,22 @@ def _progress_callback(
 
 
 def _collect(
-    robot: KnotManipulator,
+    loop: LoopModel,
+    actuation: Actuation,
     targets: NDArray[np.float64],
-    results: Sequence[tuple[str, NDArray[np.float64] | None]],
+    results: Sequence[tuple[StopReason | None, NDArray[np.float64] | None]],
     half: NDArray[np.float64],
     check_interference: bool,
 ) -> WorkspaceResult:
-    kept = [i for i, (reason, _) in enumerate(results) if not reason]
-    configurations = np.array([results[i][1] for i in kept]).reshape(len(kept), robot.n)
-    poses = np.array([robot.end_effector_placement(q).homogeneous for q in configurations])
-    poses = poses.reshape(len(kept), 4, 4)
+    kept = [i for i, (reason, _) in enumerate(results) if reason is None]
+    configurations = np.array([results[i][1] for i in kept]).reshape(len(kept), loop.n)
+    poses = np.array(
+        [compute_end_effector_placement(loop, actuation, q).homogeneous for q in configurations]
+    ).reshape(len(kept), 4, 4)
     positions = poses[:, :3, 3]
-    rotations = _rotations(poses, robot.end_effector_placement().rotation)
-    counts = Counter(reason for reason, _ in results if reason)
+    home = compute_end_effector_placement(loop, actuation).rotation
+    rotations = _rotations(poses, home)
+    counts = Counter(reason for reason, _ in results if reason is not None)
     summary = WorkspaceSummary(
         samples=len(results),
         kept=len(kept),
@@ -254,7 +255,7 @@ def _collect(
         max_rotation=float(rotations.max()) if len(rotations) else 0.0,
         hull_volume=_hull_volume(positions),
         active_range=half,
-        link_radius=robot.link_radius,
+        link_radius=loop.link_radius,
         interference_checked=check_interference,
     )
     return WorkspaceResult(
@@ -285,12 +286,16 @@ def _rotations(poses: NDArray[np.float64], home: NDArray[np.float64]) -> NDArray
     return np.array([float(np.linalg.norm(pin.log3(home.T @ T[:3, :3]))) for T in poses])
 
 
-def rotation_angles(result: WorkspaceResult, robot: KnotManipulator) -> NDArray[np.float64]:
+def rotation_angles(
+    result: WorkspaceResult, loop: LoopModel, actuation: Actuation
+) -> NDArray[np.float64]:
     """Rotation of each kept end-effector pose from its home orientation [rad]."""
-    return _rotations(result.poses, robot.end_effector_placement().rotation)
+    return _rotations(result.poses, compute_end_effector_placement(loop, actuation).rotation)
 
 
-def plot(result: WorkspaceResult, robot: KnotManipulator, output: str | Path) -> Path:
+def plot(
+    result: WorkspaceResult, loop: LoopModel, actuation: Actuation, output: str | Path
+) -> Path:
     """Write a PNG: the position cloud's three projections and the rotation-angle histogram."""
     try:
         import matplotlib
@@ -303,7 +308,7 @@ def plot(result: WorkspaceResult, robot: KnotManipulator, output: str | Path) ->
         ) from exc
     positions = result.positions
     figure, axes = plt.subplots(2, 2, figsize=(10, 9))
-    home = robot.end_effector_placement().translation
+    home = compute_end_effector_placement(loop, actuation).translation
     for ax, (i, j) in zip(axes.flat[:3], [(0, 1), (0, 2), (1, 2)], strict=True):
         ax.scatter(positions[:, i], positions[:, j], s=3, alpha=0.5, color="tab:blue")
         ax.scatter([home[i]], [home[j]], marker="x", color="tab:red", label="home")
@@ -312,14 +317,14 @@ def plot(result: WorkspaceResult, robot: KnotManipulator, output: str | Path) ->
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_title(f"end-effector positions, {'xyz'[i]}{'xyz'[j]} projection")
         ax.legend(loc="best")
-    angles = np.degrees(rotation_angles(result, robot))
+    angles = np.degrees(rotation_angles(result, loop, actuation))
     axes.flat[3].hist(angles, bins=40, color="tab:blue")
     axes.flat[3].set_xlabel("rotation from home [deg]")
     axes.flat[3].set_ylabel("samples")
     axes.flat[3].set_title("end-effector rotation")
     s = result.summary
     figure.suptitle(
-        f"{robot.knot.name or 'lattice knot'}: {s.kept} of {s.samples} samples kept "
+        f"{loop.knot.name or 'lattice knot'}: {s.kept} of {s.samples} samples kept "
         f"(active range +-{float(s.active_range.max()):g} rad, stick radius "
         f"{s.link_radius:g}); hull volume {s.hull_volume:.4g}"
     )

@@ -1,7 +1,7 @@
 """Named lattice knots, each with its source or construction.
 
 Every entry's knot type is checked by the test suite with
-:func:`lkm_pin.knot_type.identify` (generic projections and knot Floer homology).
+:func:`lkm_pin.knots.knot_type.identify` (generic projections and knot Floer homology).
 
 * ``trefoil``: the paper's 12-stick trefoil, a, b, c = 150, 100, 50
   (:func:`lkm_pin.trefoil`). s_L(3_1) = 12 (Huh and Oh, J. Knot Theory
@@ -27,7 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .errors import InputError
+from ..errors import InputError
 from .lattice import LatticeKnot, trefoil
 
 #: Scale [length per lattice step] of the grid-built and figure-eight entries.
@@ -138,7 +138,7 @@ def grow(knot: LatticeKnot, sticks: int, step: float | None = None, seed: int = 
         step: Length of e (default a fifth of the shortest stick).
         seed: Seed of the order in which sticks are tried.
     """
-    from .errors import KnotGeometryError
+    from ..errors import KnotGeometryError
 
     rng = np.random.default_rng(seed)
     vertices = [np.array(v, dtype=float) for v in knot.vertices]

@@ -1,0 +1,517 @@
+r"""Finite motion: position-level loop closure, assembly modes, path tracking, singularities.
+
+With the active angles fixed, the six passive angles :math:`q_p` must make the
+closure error vanish,
+
+.. math:: e(q) = \log_6\big({}^{c_1}M_{c_2}(q)\big) = 0 \in \mathbb{R}^6,
+
+the log of the weld's relative placement (Pinocchio's constraint position
+error, ordered (linear; angular), linear part in length units). Its exact
+derivative is :math:`\partial e / \partial q = J_{\log_6}(({}^{c_1}M_{c_2})^{-1}) J_c`
+with J_c Pinocchio's constraint Jacobian. :func:`solve` runs a damped Newton
+iteration on the passive columns,
+
+.. math:: E_p \, \Delta q_p = -e, \qquad E_p = D \, \partial e / \partial q_p,
+
+where D divides the linear rows by the longest stick L so that the step and
+the convergence tests do not depend on the unit of length. A Newton step that
+does not reduce :math:`\lVert D e \rVert` enough is shortened by backtracking
+(Armijo's rule). Convergence means :math:`\lVert e \rVert \le 10^{-10}` and
+:math:`\lVert D e \rVert \le 10^{-10}` (the engine's ``Settings.tolerance``).
+The iteration's state is the vector of loop angles itself, so the angles
+returned are exactly the point whose error was measured.
+
+:func:`track` follows one branch of solutions along a path of active angles:
+the predictor is the velocity analysis (Eq. 10) applied to the step, the
+corrector is the same Newton iteration; a step whose corrector struggles is
+halved. Tracking stops, with a report, before the passive Jacobian becomes
+singular or changes the sign of its determinant (which would mean passing
+through a singularity onto another branch), before two links touch and
+before a joint leaves its limits.
+
+Both run in the engine (:mod:`lkm_pin.engine`); this module checks the
+inputs, turns the engine's typed outcomes into results and errors, and
+holds what is not an inner loop (assembly modes, paths).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..engine import (
+    DEFAULT_SETTINGS,
+    EngineStop,
+    SolveResult,
+    SolveStatus,
+    StopCause,
+    TrackResult,
+    engine_for,
+    new_tracker,
+)
+from ..errors import ClosureError, InputError, StopReason, TrackingError
+from ..inputs import (
+    as_real_array,
+    check_active_values,
+    check_configuration,
+    check_count,
+)
+from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
+from .interference import clearance_of
+
+#: Distinct assembly modes differ by more than this in some joint angle [rad].
+MODE_DISTINCTION = 1e-6
+
+#: Path rows the engine tracks per call; between calls progress is reported and
+#: Ctrl-C is seen.
+TRACK_CHUNK = 2000
+#: The same with a progress callback.
+PROGRESS_CHUNK = 25
+
+_REASONS = {
+    EngineStop.SINGULARITY: StopReason.SINGULARITY,
+    EngineStop.INTERFERENCE: StopReason.INTERFERENCE,
+    EngineStop.JOINT_LIMIT: StopReason.JOINT_LIMIT,
+    EngineStop.NO_CONVERGENCE: StopReason.NO_CONVERGENCE,
+}
+
+
+def _sigma_ratio(matrix: NDArray[np.float64]) -> float:
+    s = np.linalg.svd(matrix, compute_uv=False)
+    return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class ClosureResult:
+    """A closed configuration found by :func:`solve`.
+
+    Attributes:
+        q: All joint angles in loop order [rad].
+        iterations: Newton iterations used.
+        error_norm: Norm of the 6D closure error at q (raw, linear part in length units).
+        passive_jacobian: A matrix with the singular values of the paper's
+            length-normalised J_p at q.
+        violations: Joints outside their limits ("D=1.2 not in [-0.5, 1]"); only
+            :func:`assembly_modes` with ``within_limits=False`` returns such results.
+    """
+
+    q: NDArray[np.float64]
+    iterations: int
+    error_norm: float
+    passive_jacobian: NDArray[np.float64]
+    violations: tuple[str, ...] = ()
+
+    @cached_property
+    def smallest_singular_value(self) -> float:
+        """sigma_min / sigma_max of the normalised J_p at q (an SVD, on first use)."""
+        return _sigma_ratio(self.passive_jacobian)
+
+    @property
+    def within_limits(self) -> bool:
+        """Whether every joint is within its limits."""
+        return not self.violations
+
+
+def limit_violations(loop: LoopModel, q: NDArray[np.float64]) -> list[str]:
+    """Joints of q (loop order) outside their limits, as "D=1.2 not in [-0.5, 1]"."""
+    low, high = loop.limits[:, 0], loop.limits[:, 1]
+    bad = np.flatnonzero((q < low) | (q > high))
+    return [f"{loop.labels[i]}={q[i]:.6g} not in [{low[i]:g}, {high[i]:g}]" for i in bad]
+
+
+def check_active_angles(actuation: Actuation, active_angles: ArrayLike) -> NDArray[np.float64]:
+    """One finite angle per active joint [rad], or an InputError saying so."""
+    return check_active_values(
+        active_angles, actuation.name, len(actuation.active), "active_angles", "angles", "rad"
+    )
+
+
+def solve(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None = None,
+    max_iterations: int | None = None,
+    check_limits: bool = True,
+) -> ClosureResult:
+    """Close the loop: passive angles for given active angles, from a guess (default home).
+
+    Args:
+        loop: The loop model.
+        actuation: The actuation.
+        active_angles: Angles of the active joints, ascending loop order [rad].
+        q_guess: Full loop-order configuration whose passive angles start the
+            iteration (its active angles are replaced by ``active_angles``).
+            None starts from home moved along its tangent, the first-order
+            prediction of Eq. 10 (d q_p = -J_p^-1 J_a d q_a, computed once per
+            engine, from the actives' angles wrapped to [-pi, pi)), and if
+            the iteration fails from there, from home itself.
+        max_iterations: Iteration budget (default the engine's, 60).
+        check_limits: Raise if the solution leaves the joint limits (with
+            False, the result lists the violations instead).
+
+    Raises:
+        ClosureError: If the iteration does not reach the closure tolerance
+            (no closed configuration near the guess, or none at all), if J_p
+            is singular at the solution, or if the solution violates the
+            joint limits (the configuration is in ``.configuration``).
+    """
+    actives = check_active_angles(actuation, active_angles)
+    budget = DEFAULT_SETTINGS.max_iterations if max_iterations is None else max_iterations
+    budget = check_count("max_iterations", budget, 0, "a whole number of iterations >= 0")
+    guess = None
+    if q_guess is not None:
+        guess = check_configuration(q_guess, loop.labels, "q_guess")
+    engine = engine_for(loop, actuation)
+    result = engine.solve(actives, guess, min(budget, 2**31 - 1))
+    return _result(loop, actuation, engine, result, budget, check_limits)
+
+
+def _result(
+    loop: LoopModel,
+    actuation: Actuation,
+    engine: object,
+    result: SolveResult,
+    budget: int,
+    check_limits: bool,
+) -> ClosureResult:
+    matrix = np.asarray(result.passive_matrix)
+    if not result.converged:
+        reason = (
+            "the iteration budget ran out"
+            if result.status == SolveStatus.BUDGET
+            else "no step reduces the closure error (the active angles may be unreachable "
+            "from this guess, or unreachable at all)"
+        )
+        raise ClosureError(reason, result.iterations, result.error_norm, _sigma_ratio(matrix))
+    angles = np.asarray(result.angles)
+    if not engine.regular(result):  # type: ignore[attr-defined]
+        raise ClosureError(
+            f"the passive Jacobian J_p of {actuation.name} is singular at the solution",
+            result.iterations,
+            result.error_norm,
+            _sigma_ratio(matrix),
+        )
+    violations = tuple(limit_violations(loop, angles)) if loop.limited else ()
+    if violations and check_limits:
+        raise ClosureError(
+            "the closed configuration violates joint limits: " + ", ".join(violations),
+            result.iterations,
+            result.error_norm,
+            _sigma_ratio(matrix),
+            configuration=angles,
+        )
+    return ClosureResult(angles, result.iterations, result.error_norm, matrix, violations)
+
+
+def solve_closure(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """The closed configuration of :func:`solve` (n angles), or (k, n) of them for (k, n - 6).
+
+    A batch is solved from home in one engine call; if any row has no closed
+    configuration with a regular J_p within the limits, ``ClosureError`` says
+    how many and which first, and carries the (k, n) array in
+    ``.configuration`` with NaN rows for those.
+    """
+    actives = check_active_values(
+        active_angles, actuation.name, len(actuation.active), "active_angles", "angles", "rad",
+        batch=q_guess is None,
+    )
+    if actives.ndim == 1:
+        engine = engine_for(loop, actuation)
+        guess = None if q_guess is None else check_configuration(q_guess, loop.labels, "q_guess")
+        result = engine.solve(actives, guess, DEFAULT_SETTINGS.max_iterations)
+        if result.converged and not loop.limited and result.sigma_bound > SINGULAR_BOUND:
+            return np.asarray(result.angles)  # the common case: nothing more to check
+        return _result(
+            loop, actuation, engine, result, DEFAULT_SETTINGS.max_iterations, True
+        ).q
+    Q, status = engine_for(loop, actuation).solve_batch(actives, DEFAULT_SETTINGS.max_iterations)
+    Q = np.asarray(Q)
+    failed = np.asarray(status) != 0
+    if loop.limited:
+        outside = ((Q < loop.limits[:, 0]) | (Q > loop.limits[:, 1])).any(axis=1)
+        Q[outside] = np.nan
+        failed |= outside
+    if failed.any():
+        first = int(np.flatnonzero(failed)[0])
+        raise ClosureError(
+            f"{int(failed.sum())} of {len(Q)} rows have no closed configuration from home with "
+            f"a regular J_p within the limits (the first is row {first})",
+            0,
+            math.nan,
+            math.nan,
+            configuration=Q,
+        )
+    return Q
+
+
+#: The engine's singular tolerance, against which its certified bound is compared.
+SINGULAR_BOUND = DEFAULT_SETTINGS.singular_tolerance
+
+
+def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:
+    """Well spread passive-angle guesses in [-pi, pi)^6: a scrambled Halton set."""
+    primes = (2, 3, 5, 7, 11, 13)
+    rng = np.random.default_rng(seed)
+    shifts = rng.uniform(size=6)
+    points = np.empty((count, 6))
+    for d, base in enumerate(primes):
+        for i in range(count):
+            f, r, k = 1.0, 0.0, i + 1
+            while k > 0:
+                f /= base
+                r += f * (k % base)
+                k //= base
+            points[i, d] = r
+    return (np.mod(points + shifts, 1.0) - 0.5) * 2.0 * np.pi
+
+
+def _into_limits(q: NDArray[np.float64], limits: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each angle moved by a multiple of 2 pi into its limits where one fits (same pose)."""
+    out = q.copy()
+    low, high = limits[:, 0], limits[:, 1]
+    for i in np.flatnonzero((q < low) | (q > high)):
+        shifted = q[i] + 2.0 * np.pi * np.ceil((low[i] - q[i]) / (2.0 * np.pi))
+        if shifted <= high[i]:
+            out[i] = shifted
+    return out
+
+
+def wrap_angles(q: ArrayLike) -> NDArray[np.float64]:
+    """Angles wrapped to [-pi, pi)."""
+    return np.asarray(np.mod(np.asarray(q, dtype=float) + np.pi, 2.0 * np.pi) - np.pi)
+
+
+def assembly_modes(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_angles: ArrayLike,
+    starts: int = 256,
+    seed: int = 0,
+    within_limits: bool = True,
+) -> list[ClosureResult]:
+    """Distinct closed configurations for the same active angles (multi-start search).
+
+    The six passive joints form a 6R chain whose end pose the active angles
+    fix; such a chain has at most 16 real inverse-kinematics solutions. This
+    runs :func:`solve` from ``starts`` well spread passive guesses (a
+    scrambled Halton set, plus home), keeps the converged ones, wraps angles
+    to [-pi, pi) and merges solutions closer than :data:`MODE_DISTINCTION`.
+    Each returned mode is verified by its closure error. It is a search, not
+    a completeness proof: a mode with a small basin of attraction can be missed.
+
+    Returns:
+        The modes, the one nearest home first, then by distance from home.
+    """
+    actives = check_active_angles(actuation, active_angles)
+    starts = check_count("starts", starts, 0, "a number of starts >= 0")
+    guesses = np.zeros((starts + 1, loop.n))
+    guesses[1:, actuation.passive_columns] = _spread_guesses(starts, seed)
+    found: list[ClosureResult] = []
+    for guess in guesses:
+        try:
+            result = solve(loop, actuation, actives, guess, check_limits=False)
+        except ClosureError:
+            continue
+        q = _into_limits(wrap_angles(result.q), loop.limits)
+        if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
+            continue
+        violations = tuple(limit_violations(loop, q))
+        found.append(
+            ClosureResult(
+                q, result.iterations, result.error_norm, result.passive_jacobian, violations
+            )
+        )
+    found.sort(key=lambda m: float(np.linalg.norm(m.q)))
+    return [m for m in found if m.within_limits] if within_limits else found
+
+
+def describe_stop(loop: LoopModel, result: TrackResult) -> str:
+    """The cause of a tracker's stop, in words."""
+    return _cause(loop, result.cause, result.value, result)
+
+
+def _cause(loop: LoopModel, cause: object, value: float, result: TrackResult) -> str:
+    if cause == StopCause.SIGMA:
+        text = f"sigma_min / sigma_max of J_p would fall to {value:.3g}"
+        if result.inner != StopCause.NONE:
+            inner = _cause(loop, result.inner, result.inner_value, result)
+            text = f"sigma_min / sigma_max of J_p is {value:.3g} and {inner}"
+        return text
+    if cause == StopCause.DETERMINANT:
+        return f"det J_p changes sign within the step (sigma_min {value:.3g})"
+    if cause == StopCause.CLEARANCE:
+        c = result.clearance
+        names = (loop.knot.link_name(c.link1), loop.knot.link_name(c.link2))
+        return f"links {names[0]} and {names[1]} would touch (capsule distance {c.distance:.3g})"
+    if cause == StopCause.CORRECTOR:
+        return f"the corrector did not converge (closure error {value:.3g})"
+    if cause == StopCause.LIMIT:
+        i = result.joint
+        low, high = loop.limits[i]
+        return (
+            f"joint {loop.labels[i]} would leave [{low:g}, {high:g}] (at {result.joint_value:.6g})"
+        )
+    if cause == StopCause.JOINT_STEP:
+        return f"a joint would turn {value:.3g} rad in one step"
+    if cause == StopCause.BRANCH:
+        return f"the corrector moved {value:.3g} rad away from the prediction"
+    return f"stopped ({cause})"
+
+
+def _check_path(actuation: Actuation, active_path: ArrayLike) -> NDArray[np.float64]:
+    count = len(actuation.active)
+    path = as_real_array(active_path)
+    if path.ndim != 2 or path.shape[1] != count or len(path) < 1 or not np.isfinite(path).all():
+        raise InputError(
+            "active_path",
+            getattr(path, "shape", active_path),
+            f"a (T, {count}) array of finite active angles ({actuation.name}) [rad], T >= 1",
+        )
+    return np.ascontiguousarray(path)
+
+
+def track(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_path: ArrayLike,
+    q_start: ArrayLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    check_interference: bool = True,
+) -> NDArray[np.float64]:
+    """Follow the branch through q_start along a path of active angles.
+
+    The engine's tracker (see :mod:`lkm_pin.engine`): predictor from the
+    velocity analysis (Eq. 10 with the LU factors of J_p), corrector by chord
+    iterations and, if those stall, the damped Newton solve; a step is halved
+    when its corrector fails, moves too far from the prediction, turns any
+    joint more than ``max_joint_step``, or could close the link clearance.
+
+    Args:
+        loop: The loop model.
+        actuation: The actuation.
+        active_path: (T, n - 6) active angles, ascending loop order [rad].
+        q_start: A closed configuration whose active angles equal the path's
+            first row (default home, which needs a first row of zeros).
+        progress: Called as progress(done, total) after each path row.
+        check_interference: Stop before two non-adjacent stick capsules touch;
+            joint limits are always honoured.
+
+    Returns:
+        (T, n) configurations in loop order, the first being q_start.
+
+    Raises:
+        TrackingError: Before the passive Jacobian would become singular,
+            before two links would touch, before a joint would leave its
+            limits, or if the corrector fails even on the smallest step; its
+            ``reason`` is a :class:`~lkm_pin.errors.StopReason`, and it
+            carries the step index, the smallest singular value, the
+            configurations tracked so far, the furthest configuration reached
+            and, for an interference, the two links.
+    """
+    path = _check_path(actuation, active_path)
+    q0 = check_configuration(q_start, loop.labels, "q_start").copy()
+    if not np.allclose(q0[actuation.active_columns], path[0], rtol=0.0, atol=1e-12):
+        raise InputError(
+            "q_start",
+            q_start,
+            f"a closed configuration whose active angles equal the path's "
+            f"first row {path[0].tolist()}",
+        )
+    engine = engine_for(loop, actuation)
+    error = engine.closure_norm(q0)
+    if not error <= CLOSURE_TOLERANCE:
+        raise InputError("q_start", q_start, f"a closed configuration (closure error {error:.3g})")
+    violations = limit_violations(loop, q0)
+    if violations:
+        raise InputError(
+            "q_start",
+            q_start,
+            "a configuration within the joint limits, not " + ", ".join(violations),
+        )
+    if check_interference:
+        start = engine.clearance(q0)
+        if start.distance <= 0.0:
+            near = clearance_of(loop, start.distance, (start.link1, start.link2))
+            raise InputError(
+                "q_start",
+                q_start,
+                f"an interference-free configuration (links {near.names[0]} and "
+                f"{near.names[1]} touch)",
+            )
+    tracker = new_tracker(engine, q0, check_interference)
+    if tracker.start_sigma < DEFAULT_SETTINGS.track_singular_tolerance:
+        raise TrackingError(
+            StopReason.SINGULARITY,
+            "J_p is (nearly) singular at q_start",
+            0,
+            tracker.start_sigma,
+            np.empty((0, loop.n)),
+            q0,
+        )
+    out = np.empty((len(path), loop.n))
+    out[0] = q0
+    chunk = PROGRESS_CHUNK if progress is not None else TRACK_CHUNK
+    first = 1
+    while first < len(path):
+        last = min(len(path), first + chunk)
+        result = tracker.run(path, first, last)
+        out[first : first + result.rows] = result.configurations
+        if progress is not None:
+            for t in range(first, first + result.rows):
+                progress(t, len(path) - 1)
+        if result.stopped:
+            stop = first + result.rows
+            links = None
+            if result.reason == EngineStop.INTERFERENCE:
+                c = result.clearance
+                links = clearance_of(loop, c.distance, (c.link1, c.link2)).names
+            raise TrackingError(
+                _REASONS[result.reason],
+                describe_stop(loop, result),
+                stop,
+                result.sigma,
+                out[:stop].copy(),
+                np.asarray(result.last_configuration),
+                links,
+            )
+        first = last
+    return out
+
+
+#: Amplitudes [rad] of the demonstration loop, per active joint in ascending order.
+DEMO_AMPLITUDES = (0.15, -0.075, 0.12, 0.045, -0.15, 0.09)
+
+
+def demo_path(actuation: Actuation, rows: int = 200) -> NDArray[np.float64]:
+    """A closed loop of active motion from home and back: a(s) = A sin(2 pi s), s in [0, 1].
+
+    For six active joints A is :data:`DEMO_AMPLITUDES`; otherwise its pattern is
+    repeated. On the paper's trefoil the whole loop is tracked without meeting
+    a singularity (tested).
+    """
+    rows = check_count("rows", rows, 2, "at least 2 path rows")
+    amplitudes = np.resize(np.array(DEMO_AMPLITUDES), len(actuation.active))
+    s = np.linspace(0.0, 1.0, rows)
+    return np.asarray(np.sin(2.0 * np.pi * s)[:, None] * amplitudes[None, :])
+
+
+def line_path(
+    actuation: Actuation, target: ArrayLike, rows: int = 200, start: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Active angles on the straight line from start (default home) to target, rows rows."""
+    rows = check_count("rows", rows, 2, "at least 2 path rows")
+    goal = check_active_angles(actuation, target)
+    origin = np.zeros_like(goal) if start is None else check_active_angles(actuation, start)
+    s = np.linspace(0.0, 1.0, rows)[:, None]
+    return np.asarray(origin + s * (goal - origin))

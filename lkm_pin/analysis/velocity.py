@@ -1,0 +1,340 @@
+"""First-order (velocity) analysis of a knot manipulator, the paper's Section 3.
+
+The loop closure in screw coordinates (Eq. 3, 6) reads
+
+.. math::
+
+    J \\dot\\theta = \\sum_{i=0}^{n-1} \\dot\\theta_i \\, \\$_i = 0, \\qquad
+    \\$_i = (s_i; \\; r_i \\times s_i),
+
+with s_i the unit axis and r_i a point of joint i in the fixed frame at A
+(columns in loop order A, B, C, ...). :func:`compute_loop_jacobian` takes J from
+Pinocchio's constraint Jacobian of the closure weld. Splitting the columns into
+active and passive joints (Eq. 9), :math:`J_a \\dot\\theta_a + J_p \\dot\\theta_p = 0`,
+so for an invertible 6 x 6 J_p (Eq. 10)
+
+.. math:: \\dot\\theta_p = -J_p^{-1} J_a \\dot\\theta_a .
+
+The end-effector twist relative to the fixed link (Eq. 15) is the sum of the
+joint screws along either path between the two links; it is taken from
+Pinocchio's frame Jacobian of the end-effector link in the WORLD frame.
+
+Rank and singularity decisions use J with its linear rows divided by the
+longest stick, so that they do not depend on the unit of length.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..engine import DEFAULT_SETTINGS, engine_for
+from ..errors import InputError, NotClosedError, SingularActiveSetError
+from ..inputs import (
+    LOOP_CONSTRAINTS,
+    check_active_values,
+    check_configuration,
+    check_configurations,
+    check_count,
+    format_joint_set,
+    nearest_joints,
+)
+from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
+from ..screws import Twist
+
+#: Smallest singular value of a length-normalised J_p (or J), relative to the
+#: largest, counted as non-zero (the engine's ``singular_tolerance``).
+SINGULAR_TOLERANCE = DEFAULT_SETTINGS.singular_tolerance
+
+#: How many admissible active sets a singular-set error lists.
+ADMISSIBLE_HINT_COUNT = 5
+
+#: Largest number of candidate active sets :func:`admissible_active_sets` enumerates.
+MAX_ACTIVE_SET_CANDIDATES = 200_000
+
+
+class Mobility(NamedTuple):
+    """Degrees of freedom of the closed chain.
+
+    Attributes:
+        grubler: Grubler-Kutzbach count 6 (N - 1 - j) + sum f_i = n - 6 (Eq. 1).
+        instantaneous: n - rank J at the configuration, the dimension of the
+            space of joint rates that keep the loop closed.
+    """
+
+    grubler: int
+    instantaneous: int
+
+
+def normalise_lengths(jacobian: NDArray[np.float64], length: float) -> NDArray[np.float64]:
+    """J with its linear rows (3..5) divided by a length: unit-free rank decisions."""
+    scaled = np.array(jacobian, dtype=float)
+    scaled[..., 3:6, :] /= length
+    return scaled
+
+
+def _closed(norm: float) -> None:
+    if not norm <= CLOSURE_TOLERANCE:
+        raise NotClosedError(norm, CLOSURE_TOLERANCE)
+
+
+def compute_closure_error(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """6D closure error log6(c1Mc2) in the weld frame, ordered (angular; linear).
+
+    Zero exactly when the ghost of the cut link coincides with the real link.
+    """
+    e = engine_for(loop, actuation).closure_error(check_configuration(q, loop.labels))
+    return np.concatenate((e[3:], e[:3]))
+
+
+def compute_closure_error_norm(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
+) -> float:
+    """|angular error| + |linear error| / (longest stick): unit-free."""
+    return float(engine_for(loop, actuation).closure_norm(check_configuration(q, loop.labels)))
+
+
+def compute_loop_jacobian(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None, check_closed: bool = True
+) -> NDArray[np.float64]:
+    """The 6 x n loop Jacobian J of Eq. 7 at q (loop order; default home).
+
+    Pinocchio's constraint Jacobian J_c of the weld gives the velocity of the
+    real cut link relative to its ghost, in the weld frame c1 and in (v; w)
+    order. The paper's columns are the screws of the ghost relative to the
+    real link in the fixed frame, so
+
+    .. math:: J = P \\, (-{}^oX_{c_1}) \\, J_c \\, \\Pi,
+
+    with :math:`{}^oX_{c_1}` the action matrix of the weld frame's placement,
+    P the swap (v; w) -> (w; v) and :math:`\\Pi` the map from Pinocchio's
+    velocity order to loop order. At a closed q, column i is (s_i; r_i x s_i)
+    and the result does not depend on the cut.
+
+    Args:
+        loop: The loop model.
+        actuation: The actuation (it selects the engine; J does not depend on it).
+        q: Configuration in loop order (default home) [rad].
+        check_closed: Raise :class:`NotClosedError` if q does not close the
+            loop. With False, an open q gives the Jacobian of the cut tree's
+            ghost-minus-real twist, which depends on the cut.
+    """
+    J, norm = engine_for(loop, actuation).loop_jacobian(check_configuration(q, loop.labels))
+    if check_closed:
+        _closed(norm)
+    return np.asarray(J)
+
+
+def compute_closure_error_jacobian(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Exact derivative of :func:`compute_closure_error` with respect to q.
+
+    With :math:`e = \\log_6({}^{c_1}M_{c_2})` and J_c the constraint Jacobian,
+
+    .. math::
+
+        \\frac{\\partial e}{\\partial q} = J_{\\log_6}\\big(({}^{c_1}M_{c_2})^{-1}\\big) \\, J_c,
+
+    returned with rows (angular; linear) and columns in loop order. At a
+    closed configuration the log Jacobian is the identity.
+    """
+    D = engine_for(loop, actuation).closure_error_jacobian(check_configuration(q, loop.labels))
+    return np.concatenate((D[3:], D[:3]))
+
+
+def _singular(loop: LoopModel, actuation: Actuation, q: NDArray[np.float64], sigma: float) -> None:
+    J = compute_loop_jacobian(loop, actuation, q)
+    admissible = admissible_sets_of_jacobian(loop, J, limit=ADMISSIBLE_HINT_COUNT)
+    raise SingularActiveSetError(actuation.name, float(sigma), admissible)
+
+
+def _rates(
+    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None
+) -> NDArray[np.float64]:
+    engine = engine_for(loop, actuation)
+    rates = check_active_values(
+        active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
+        batch=True,
+    )
+    if rates.ndim == 2:
+        Q = _batch_configurations(loop, q, len(rates))
+        out, sigma, norm = engine.joint_rates_batch(Q, rates)
+        for t in range(len(rates)):
+            _closed(norm[t])
+            if not sigma[t] > SINGULAR_TOLERANCE:
+                _singular(loop, actuation, Q[t], sigma[t])
+        return _finite_rates(out, active_rates)
+    angles = check_configuration(q, loop.labels)
+    out, sigma, norm = engine.joint_rates(angles, rates)
+    _closed(norm)
+    if not sigma > SINGULAR_TOLERANCE:
+        _singular(loop, actuation, angles, sigma)
+    return _finite_rates(out, active_rates)
+
+
+def _finite_rates(rates: NDArray[np.float64], given: ArrayLike) -> NDArray[np.float64]:
+    if not np.isfinite(rates).all():
+        raise InputError(
+            "active_rates", given, "rates small enough that the passive rates stay finite"
+        )
+    return rates
+
+
+def _batch_configurations(loop: LoopModel, q: ArrayLike | None, k: int) -> NDArray[np.float64]:
+    if q is None:
+        return np.zeros((k, loop.n))
+    Q = check_configurations(q, loop.labels)
+    if len(Q) != k:
+        raise InputError("q", Q.shape, f"a ({k}, {loop.n}) array, one configuration per row")
+    return Q
+
+
+def compute_joint_rates(
+    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """All n joint rates in loop order, active ones as given, passive ones by Eq. 10 [rad/s].
+
+    .. math:: \\dot\\theta_p = -J_p^{-1} J_a \\dot\\theta_a .
+
+    Batches: (k, n - 6) active rates with (k, n) configurations (or None for
+    home) give (k, n) rates, in one engine call.
+
+    Raises:
+        NotClosedError: If q does not close the loop.
+        SingularActiveSetError: If J_p is singular at q.
+    """
+    return _rates(loop, actuation, active_rates, q)
+
+
+def compute_passive_rates(
+    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """Passive joint rates -J_p^{-1} J_a theta_a (Eq. 10), ascending loop order [rad/s]."""
+    return _rates(loop, actuation, active_rates, q)[..., actuation.passive_columns]
+
+
+def compute_end_effector_twist(
+    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
+) -> Twist | NDArray[np.float64]:
+    """Twist of the end-effector link relative to the fixed link (Eq. 15).
+
+    .. math:: {}^0\\$^{e} = J_e \\dot\\theta,
+
+    with J_e Pinocchio's WORLD-frame Jacobian of the end-effector link and the
+    joint rates of :func:`compute_joint_rates`. A batch of (k, n - 6) active
+    rates gives a (k, 6) array of twists (w; v_O).
+    """
+    engine = engine_for(loop, actuation)
+    rates = check_active_values(
+        active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
+        batch=True,
+    )
+    if rates.ndim == 2:
+        Q = _batch_configurations(loop, q, len(rates))
+        twists, sigma, norm = engine.end_effector_twist_batch(Q, rates)
+        for t in range(len(rates)):
+            _closed(norm[t])
+            if not sigma[t] > SINGULAR_TOLERANCE:
+                _singular(loop, actuation, Q[t], sigma[t])
+        return _finite_rates(twists, active_rates)
+    angles = check_configuration(q, loop.labels)
+    twist, joint, sigma, norm = engine.end_effector_twist(angles, rates)
+    _closed(norm)
+    if not sigma > SINGULAR_TOLERANCE:
+        _singular(loop, actuation, angles, sigma)
+    _finite_rates(joint, active_rates)
+    return Twist.from_vector(twist, length_scale=loop.scale)
+
+
+def compute_mobility(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
+) -> Mobility:
+    """Grubler-Kutzbach and instantaneous mobility at a closed q (default home).
+
+    For N = j = n links and revolute joints (f_i = 1), Eq. 1 gives
+    6 (N - 1 - j) + j = n - 6. The instantaneous mobility n - rank J can
+    exceed it where the loop Jacobian loses rank.
+    """
+    jacobian = compute_loop_jacobian(loop, actuation, q)
+    sigma = np.linalg.svd(normalise_lengths(jacobian, loop.scale), compute_uv=False)
+    rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    n = loop.n
+    return Mobility(grubler=6 * (n - 1 - n) + n, instantaneous=n - rank)
+
+
+def admissible_sets_of_jacobian(
+    loop: LoopModel, jacobian: NDArray[np.float64], limit: int | None = None
+) -> list[str]:
+    """Active sets (n - 6 joints) whose 6 x 6 J_p is invertible for this loop Jacobian."""
+    n = loop.n
+    if limit is not None:
+        limit = check_count("limit", limit, 1, "None or a positive integer")
+    count = math.comb(n, LOOP_CONSTRAINTS)
+    if count > MAX_ACTIVE_SET_CANDIDATES and limit is None:
+        raise InputError(
+            "robot",
+            f"a knot of {n} joints",
+            f"a knot with at most {MAX_ACTIVE_SET_CANDIDATES} candidate active sets "
+            f"(n = {n} has C({n}, 6) = {count}); pass limit= to stop after the first few",
+        )
+    scaled = normalise_lengths(jacobian, loop.scale)
+    found: list[str] = []
+    batch: list[tuple[int, ...]] = []
+
+    def flush() -> None:
+        blocks = scaled[:, np.array(batch)].transpose(1, 0, 2)
+        sigma = np.linalg.svd(blocks, compute_uv=False)
+        for passive, s in zip(batch, sigma, strict=True):
+            if s[-1] > SINGULAR_TOLERANCE * s[0] and (limit is None or len(found) < limit):
+                found.append(format_joint_set(loop.labels, set(range(n)) - set(passive)))
+        batch.clear()
+
+    # Enumerate active sets in lexicographic order (passive sets in reverse).
+    for active in itertools.combinations(range(n), n - LOOP_CONSTRAINTS):
+        batch.append(tuple(i for i in range(n) if i not in active))
+        if len(batch) == 4096:
+            flush()
+            if limit is not None and len(found) >= limit:
+                return found
+    if batch:
+        flush()
+    return found
+
+
+def admissible_active_sets(
+    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None, limit: int | None = None
+) -> list[str]:
+    """Every active set of n - 6 joints whose J_p is invertible at the closed q.
+
+    For the trefoil that is 924 candidates (12 choose 6); each is returned as a
+    string of labels such as "ABCJKL", in lexicographic order.
+    """
+    return admissible_sets_of_jacobian(loop, compute_loop_jacobian(loop, actuation, q), limit)
+
+
+def default_active_set(loop: LoopModel) -> tuple[int, ...]:
+    """The default actuation: the joints nearest the fixed link, if admissible at home.
+
+    Otherwise the first admissible set in lexicographic label order.
+    """
+    nearest = nearest_joints(loop.n, loop.fixed_link)
+    jacobian = compute_loop_jacobian(loop, Actuation(loop.labels, nearest), None)
+    passive = [i for i in range(loop.n) if i not in nearest]
+    sigma = np.linalg.svd(normalise_lengths(jacobian[:, passive], loop.scale), compute_uv=False)
+    if sigma[-1] > SINGULAR_TOLERANCE * sigma[0]:
+        return nearest
+    loop_sigma = np.linalg.svd(normalise_lengths(jacobian, loop.scale), compute_uv=False)
+    if loop_sigma[-1] <= SINGULAR_TOLERANCE * loop_sigma[0]:
+        return nearest  # rank J < 6 at home: no choice of actives has an invertible J_p
+    first = admissible_sets_of_jacobian(loop, jacobian, limit=1)
+    if not first:
+        return nearest
+    labels = first[0].split() if " " in first[0] else list(first[0])
+    return tuple(sorted(loop.labels.index(x) for x in labels))

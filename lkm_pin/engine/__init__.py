@@ -1,0 +1,105 @@
+"""The closure engine: the compiled extension ``lkm_pin.engine._engine`` and its cache.
+
+The loop-closure solve, the path tracker, the velocity analysis and the link
+clearance live once, in C++ (``_engine.cpp``) on Pinocchio's own headers and
+libraries from the ``pin`` wheel, bound with boost.python and eigenpy as
+Pinocchio's own bindings are. An :class:`Engine` takes the ``pin.Model``,
+``pin.FrameAnchorConstraintModel`` and ``pin.GeometryModel`` of a
+:class:`~lkm_pin.model.LoopModel` (copied once, nothing rebuilt by hand) and
+an :class:`~lkm_pin.model.Actuation`.
+
+* :class:`Settings`: every constant of the solve and the tracker, by name
+  (defaults in ``_engine.cpp`` only; ``Settings()`` reads them).
+* :class:`SolveStatus`, :class:`EngineStop` and :class:`StopCause`: enums of
+  the solve's and the tracker's outcomes; :class:`SolveResult` and
+  :class:`TrackResult` the typed results.
+* Thread safety: an engine owns one Pinocchio data; a mutex serialises its
+  calls, which release the GIL.
+
+:func:`engine_for` keeps one engine per loop model and actuation.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+
+import pinocchio  # loads Pinocchio's libraries and Python converters before the extension
+
+from ..model import Actuation, LoopModel
+
+try:
+    from . import _engine
+except ImportError as exc:  # pragma: no cover - a broken install
+    raise ImportError(
+        f"lkm-pin's compiled engine lkm_pin.engine._engine cannot be loaded ({exc}); "
+        'reinstall the package (pip install -e .), which builds it with CMake and a C++17 compiler'
+    ) from None
+
+if _engine.PINOCCHIO_VERSION != pinocchio.__version__:  # pragma: no cover - a stale build
+    raise ImportError(
+        f"lkm-pin's engine was built against Pinocchio {_engine.PINOCCHIO_VERSION} but "
+        f"Pinocchio {pinocchio.__version__} is installed; reinstall lkm-pin (pip install -e .)"
+    )
+
+Engine = _engine.Engine
+Settings = _engine.Settings
+SolveResult = _engine.SolveResult
+SolveStatus = _engine.SolveStatus
+EngineStop = _engine.StopReason
+StopCause = _engine.StopCause
+TrackResult = _engine.TrackResult
+Tracker = _engine.Tracker
+new_tracker = _engine.tracker
+
+#: The defaults, read from the engine.
+DEFAULT_SETTINGS = Settings()
+
+_lock = threading.Lock()
+_engines: weakref.WeakKeyDictionary[LoopModel, dict[tuple[int, ...], Engine]] = (
+    weakref.WeakKeyDictionary()
+)
+
+
+def build_engine(
+    loop: LoopModel, actuation: Actuation, settings: Settings | None = None
+) -> Engine:
+    """A new engine for a loop model and an actuation."""
+    return Engine(
+        loop.model,
+        loop.weld,
+        loop.geometry,
+        list(loop.joint_ids),
+        [list(pair) for pair in loop.pair_links],
+        loop.end_effector_frame,
+        loop.scale,
+        loop.limits,
+        list(actuation.active),
+        DEFAULT_SETTINGS if settings is None else settings,
+    )
+
+
+def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
+    """The cached engine of a loop model and actuation (default settings)."""
+    with _lock:
+        per_loop = _engines.setdefault(loop, {})
+        engine = per_loop.get(actuation.active)
+        if engine is None:
+            engine = per_loop[actuation.active] = build_engine(loop, actuation)
+        return engine
+
+
+__all__ = [
+    "DEFAULT_SETTINGS",
+    "Engine",
+    "EngineStop",
+    "Settings",
+    "SolveResult",
+    "SolveStatus",
+    "StopCause",
+    "TrackResult",
+    "Tracker",
+    "build_engine",
+    "engine_for",
+    "new_tracker",
+]

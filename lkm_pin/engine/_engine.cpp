@@ -1,0 +1,1138 @@
+// The closure engine of lkm-pin: the loop-closure solve, the path tracker, the
+// velocity analysis and the link clearance of a closed revolute chain, on
+// Pinocchio's own C++ kinematics, constraint and collision code. It is bound
+// to Python with boost.python and eigenpy, as Pinocchio's own bindings are,
+// so that it takes the very pin.Model, pin.FrameAnchorConstraintModel and
+// pin.GeometryModel objects the package parsed from the URDF.
+//
+// Conventions: every joint-indexed vector is in loop order (joints A, B, C,
+// ...), angles in radians; the engine converts to Pinocchio's configuration
+// (cos/sin pairs for continuous joints) itself. The state of every iteration
+// is the vector of loop angles, so what is returned is exactly the point that
+// was evaluated. Twists and loop-Jacobian columns are in the paper's (w; v)
+// order, in the fixed frame; Pinocchio's error and constraint Jacobian are in
+// its (v; w) order.
+//
+// Thread safety: an Engine owns one Pinocchio Data (and collision data); a
+// mutex serialises its calls, which run without the GIL.
+
+#include <pinocchio/fwd.hpp>
+
+#include <boost/python.hpp>
+#include <eigenpy/eigenpy.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/geometry.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/collision/distance.hpp>
+#include <pinocchio/constraints.hpp>
+#include <pinocchio/multibody/data.hpp>
+#include <pinocchio/multibody/geometry.hpp>
+#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/spatial/explog.hpp>
+
+namespace bp = boost::python;
+
+namespace lkm {
+
+using pinocchio::SE3;
+typedef Eigen::Matrix<double, 6, 1> Vec6;
+typedef Eigen::Matrix<double, 6, 6> Mat6;
+typedef Eigen::Matrix<double, 6, Eigen::Dynamic> Mat6x;
+typedef Eigen::VectorXd VecX;
+typedef Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> RowMatX;
+
+// ------------------------------------------------------------------ settings
+
+// Every constant of the solve and the tracker, by name (defaults here only).
+struct Settings {
+  // A configuration is closed when |e| <= raw_tolerance and |D e| <= tolerance,
+  // e the closure error (Pinocchio's log6, (linear; angular)) and D the division
+  // of its linear part by the longest stick L.
+  double tolerance = 1e-10;
+  // For knots beyond about 1e4 units the raw bound is this times L instead.
+  double rounding_floor = 1e-14;
+  int max_iterations = 60;         // budget of one solve
+  double armijo = 1e-4;            // sufficient decrease of the damped Newton step
+  double min_step = 1.0 / 1024.0;  // smallest step fraction tried before stagnation
+  // sigma_min / sigma_max of the normalised J_p at or below this counts as singular.
+  double singular_tolerance = 1e-9;
+  // Tracking.
+  int corrector_iterations = 8;     // Newton budget of one corrector
+  int chord_iterations = 4;         // chord iterations tried first,
+  double chord_contraction = 0.25;  // each required to shrink the error this much
+  double max_joint_step = 0.1;      // largest turn of any joint in one step [rad]
+  double reach_safety = 1.5;        // factor on the first-order reach bound
+  double remeasure_turn = 0.2;      // the diameter is re-measured after this turn [rad]
+  double predicted_share = 0.8;     // share of the clearance a predicted step may use
+  double clearance_margin = 1e-3;   // tracking towards contact stops below this times L
+  int max_halvings = 12;            // halvings of one step before giving up
+  double track_singular_tolerance = 1e-4;  // the tracker's singularity threshold
+  double near_singular = 10.0;      // a failure this close to it is called a singularity
+  double correction_ratio = 0.25;   // a corrector may move this share of the prediction
+  double absolute_step = 1e-7;      // ... plus this [rad]
+  // Capsule distances within this times L of the smallest are a tie, decided by
+  // the pair order (links (i, j) ascending), the same on every machine.
+  double tie_tolerance = 1e-12;
+};
+
+// Why a solve ended.
+enum class SolveStatus { converged = 0, budget = 1, stagnated = 2 };
+
+// Why a track stopped: the kind, for programs.
+enum class StopReason { none = 0, singularity, interference, joint_limit, no_convergence };
+
+// ... and the precise cause, for the message.
+enum class StopCause {
+  none = 0,
+  sigma,          // sigma_min / sigma_max of J_p would fall below the threshold
+  determinant,    // det J_p changes sign within the step
+  clearance,      // two links could touch
+  limit,          // a joint would leave its limits
+  corrector,      // the corrector did not converge
+  joint_step,     // a joint would turn too far in one step
+  branch,         // the corrector moved too far from the prediction
+  start_singular  // J_p is (nearly) singular at the start
+};
+
+// ------------------------------------------------------------------ results
+
+struct Clearance {
+  double distance = std::numeric_limits<double>::infinity();
+  int pair = -1;  // index into the engine's pair list
+  int link1 = -1, link2 = -1;
+};
+
+struct SolveResult {
+  VecX angles;
+  int iterations = 0;
+  double error_norm = 0.0;       // |e|
+  double normalised_error = 0.0;  // |D e|
+  SolveStatus status = SolveStatus::stagnated;
+  double sigma_bound = 0.0;  // certified lower bound on sigma_min / sigma_max of J_p
+  Mat6 passive_matrix = Mat6::Zero();  // a matrix with the singular values of the normalised J_p
+  bool converged() const { return status == SolveStatus::converged; }
+};
+
+struct TrackResult {
+  RowMatX configurations;  // the rows reached, loop order
+  int rows = 0;            // how many
+  StopReason reason = StopReason::none;
+  StopCause cause = StopCause::none;
+  StopCause inner = StopCause::none;  // for a failure called a singularity: what failed
+  double value = 0.0;                 // sigma, error, turn or correction of the cause
+  double inner_value = 0.0;
+  int joint = -1;                     // for a limit: the joint (loop index)
+  double joint_value = 0.0;           // ... and the angle it would reach
+  Clearance clearance;                // for an interference: the last clearance measured
+  VecX last_configuration;            // the furthest closed configuration reached
+  double sigma = 0.0;                 // sigma_min / sigma_max of the normalised J_p there
+  bool stopped() const { return reason != StopReason::none; }
+};
+
+// ------------------------------------------------------------------ engine
+
+struct ReleaseGIL {
+  PyThreadState* state;
+  ReleaseGIL() : state(PyEval_SaveThread()) {}
+  ~ReleaseGIL() { PyEval_RestoreThread(state); }
+};
+
+double sigma_ratio(const Mat6& m) {
+  Eigen::JacobiSVD<Mat6> svd(m);
+  const Vec6 s = svd.singularValues();
+  return s[0] > 0.0 ? s[5] / s[0] : 0.0;
+}
+
+// Certified lower bound on sigma_min / sigma_max: 1 / (|m|_F |m^-1|_F), since
+// |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is singular.
+double sigma_ratio_bound(const Mat6& m) {
+  Eigen::FullPivLU<Mat6> lu(m);
+  if (!lu.isInvertible()) return 0.0;
+  return 1.0 / (m.norm() * lu.inverse().norm());
+}
+
+double wrap(double angle) {  // to [-pi, pi)
+  const double two_pi = 2.0 * M_PI;
+  double w = std::fmod(angle + M_PI, two_pi);
+  if (w < 0) w += two_pi;
+  return w - M_PI;
+}
+
+class Engine {
+ public:
+  Engine(const pinocchio::Model& model, const pinocchio::FrameAnchorConstraintModel& weld,
+         const pinocchio::GeometryModel& geometry, const bp::object& joint_ids,
+         const bp::object& pair_links, int end_effector_frame, double length_scale,
+         const Eigen::MatrixXd& limits, const bp::object& active, const Settings& settings)
+      : model_(model),
+        weld_(weld),
+        geometry_(geometry),
+        data_(model_),
+        measure_data_(model_),
+        weld_data_(weld_.createData()),
+        geometry_data_(geometry_),
+        ee_frame_(end_effector_frame),
+        scale_(length_scale),
+        s_(settings) {
+    const int n = int(bp::len(joint_ids));
+    if (n < 7) throw std::invalid_argument("a closed chain needs at least 7 joints");
+    if (limits.rows() != n || limits.cols() != 2)
+      throw std::invalid_argument("limits must be an (n, 2) array");
+    if (!(length_scale > 0.0)) throw std::invalid_argument("length_scale must be positive");
+    if (end_effector_frame < 0 || end_effector_frame >= int(model_.nframes))
+      throw std::invalid_argument("no such end-effector frame");
+    for (int i = 0; i < n; ++i) {
+      const int j = bp::extract<int>(joint_ids[i]);
+      if (j <= 0 || j >= int(model_.njoints)) throw std::invalid_argument("no such joint id");
+      const int nq = model_.joints[j].nq(), nv = model_.joints[j].nv();
+      if (nv != 1 || (nq != 1 && nq != 2))
+        throw std::invalid_argument("every loop joint must be revolute (nv = 1)");
+      joint_ids_.push_back(j);
+      idx_q_.push_back(model_.joints[j].idx_q());
+      idx_v_.push_back(model_.joints[j].idx_v());
+      continuous_.push_back(nq == 2);
+    }
+    if (int(model_.nv) != n) throw std::invalid_argument("the model has joints outside the loop");
+    for (Eigen::Index k = 0; k < bp::len(pair_links); ++k) {
+      bp::object pair = pair_links[k];
+      links_.emplace_back(bp::extract<int>(pair[0]), bp::extract<int>(pair[1]));
+    }
+    if (links_.size() != geometry_.collisionPairs.size())
+      throw std::invalid_argument("one (link, link) entry per collision pair is needed");
+    low_ = limits.col(0);
+    high_ = limits.col(1);
+    weights_ << 1.0 / scale_, 1.0 / scale_, 1.0 / scale_, 1.0, 1.0, 1.0;
+    raw_tolerance_ = std::max(s_.tolerance, s_.rounding_floor * scale_);
+    q_pin_ = pinocchio::neutral(model_);
+    measure_q_ = q_pin_;
+    jc_ = Mat6x::Zero(6, n);
+    de_ = Mat6x::Zero(6, n);
+    loop_ = Mat6x::Zero(6, n);
+    jee_ = Mat6x::Zero(6, n);
+    std::vector<bool> is_active(n, false);
+    for (Eigen::Index k = 0; k < bp::len(active); ++k) {
+      const int i = bp::extract<int>(active[k]);
+      if (i < 0 || i >= n || is_active[i]) throw std::invalid_argument("bad active set");
+      is_active[i] = true;
+    }
+    for (int i = 0; i < n; ++i) (is_active[i] ? active_ : passive_).push_back(i);
+    if (passive_.size() != 6) throw std::invalid_argument("an active set of n - 6 joints is needed");
+    // The home tangent d q_p / d q_a (Eq. 10), the solve's first-order start.
+    evaluate(VecX::Zero(n));
+    derivative();
+    Eigen::FullPivLU<Mat6> lu(columns6(de_, passive_));
+    if (lu.isInvertible()) tangent_ = -lu.solve(columns(de_, active_));
+  }
+
+  int n() const { return int(joint_ids_.size()); }
+  const Settings& settings() const { return s_; }
+  double raw_tolerance() const { return raw_tolerance_; }
+
+  // ---------------------------------------------------------------- kinematics
+
+  // Kinematics and the weld's position error at the loop angles; both norms.
+  // The weld frames, their relative placement and its log6 are those of
+  // FrameAnchorConstraintModel::calc; calc itself also computes velocity and
+  // acceleration errors and four action matrices, which a position solve does
+  // not use and which cost more than half of an evaluation (1.0 of 1.8 us,
+  // measured by primitive_times). The tests compare this error with calc's.
+  void evaluate(const VecX& angles) {
+    to_pinocchio(angles, q_pin_);
+    pinocchio::forwardKinematics(model_, data_, q_pin_);
+    weld_data_.oMc1 = weld_.joint1_id > 0 ? SE3(data_.oMi[weld_.joint1_id] * weld_.joint1_placement)
+                                          : weld_.joint1_placement;
+    weld_data_.oMc2 = weld_.joint2_id > 0 ? SE3(data_.oMi[weld_.joint2_id] * weld_.joint2_placement)
+                                          : weld_.joint2_placement;
+    weld_data_.c1Mc2 = weld_data_.oMc1.actInv(weld_data_.oMc2);
+    weld_data_.constraint_position_error = pinocchio::log6(weld_data_.c1Mc2).toVector();
+    const Vec6& e = weld_data_.constraint_position_error;
+    raw_ = e.norm();
+    merit_ = weights_.cwiseProduct(e).norm();
+  }
+  bool converged() const { return converged(raw_, merit_); }
+  bool converged(double raw, double merit) const {
+    return raw <= raw_tolerance_ && merit <= s_.tolerance;
+  }
+  const Vec6& error() const { return weld_data_.constraint_position_error; }
+
+  // d e / d q (6 x n, loop columns) after evaluate: Jlog6((c1Mc2)^-1) J_c.
+  const Mat6x& derivative() {
+    constraint_jacobian();
+    Mat6 jlog;
+    pinocchio::Jlog6(weld_data_.c1Mc2.inverse(), jlog);
+    de_.noalias() = jlog.lazyProduct(jc_);
+    return de_;
+  }
+
+  // Its passive columns alone (6 x 6), for the Newton step.
+  Mat6 passive_derivative() {
+    constraint_jacobian();
+    Mat6 jlog;
+    pinocchio::Jlog6(weld_data_.c1Mc2.inverse(), jlog);
+    return jlog.lazyProduct(columns6(jc_, passive_));
+  }
+
+  // J_c in loop columns after evaluate (joint Jacobians computed here).
+  const Mat6x& constraint_jacobian() {
+    pinocchio::computeJointJacobians(model_, data_);
+    pin_jc_.setZero(6, model_.nv);
+    weld_.jacobian(model_, data_, weld_data_, pin_jc_);
+    for (int i = 0; i < n(); ++i) jc_.col(i) = pin_jc_.col(idx_v_[i]);
+    return jc_;
+  }
+
+  // The paper's loop Jacobian (Eq. 7, (w; v) rows, fixed frame) after evaluate:
+  // J = P (-oX_c1) J_c, P the swap of halves.
+  const Mat6x& loop_jacobian_here() {
+    constraint_jacobian();
+    const Mat6 X = weld_data_.oMc1.toActionMatrix();
+    loop_.topRows<3>().noalias() = -X.bottomRows<3>().lazyProduct(jc_);
+    loop_.bottomRows<3>().noalias() = -X.topRows<3>().lazyProduct(jc_);
+    return loop_;
+  }
+
+  double normalised_error_here() const {
+    const Vec6& e = weld_data_.constraint_position_error;
+    return e.head<3>().norm() / scale_ + e.tail<3>().norm();
+  }
+
+  // The paper's normalised J_p up to sign and row swap, from d e / d q_p.
+  Mat6 paper_passive(const Mat6& jp) const {
+    return weights_.asDiagonal() * (weld_data_.oMc1.toActionMatrix() * jp);
+  }
+
+  // ---------------------------------------------------------------- Python API
+
+  // The closure error e = log6(c1Mc2), (linear; angular).
+  Vec6 closure_error(const VecX& angles) {
+    Lock lock(*this);
+    evaluate(check(angles));
+    return error();
+  }
+
+  // |angular error| + |linear error| / L.
+  double closure_norm(const VecX& angles) {
+    Lock lock(*this);
+    evaluate(check(angles));
+    return normalised_error_here();
+  }
+
+  // (J (6 x n, Eq. 7), normalised closure error at angles).
+  bp::tuple loop_jacobian(const VecX& angles) {
+    Mat6x J;
+    double norm;
+    {
+      Lock lock(*this);
+      evaluate(check(angles));
+      norm = normalised_error_here();
+      J = loop_jacobian_here();
+    }
+    return bp::make_tuple(Eigen::MatrixXd(J), norm);
+  }
+
+  // d e / d q in loop columns, (linear; angular) rows.
+  Eigen::MatrixXd closure_error_jacobian(const VecX& angles) {
+    Lock lock(*this);
+    evaluate(check(angles));
+    return derivative();
+  }
+
+  // All joint rates from the active ones (Eq. 10); also sigma_min / sigma_max
+  // of the normalised J_p and the normalised closure error. NaN rates if J_p
+  // is singular.
+  bp::tuple joint_rates(const VecX& angles, const VecX& active_rates) {
+    VecX rates(n());
+    double sigma, norm;
+    {
+      Lock lock(*this);
+      evaluate(check(angles));
+      norm = normalised_error_here();
+      sigma = rates_here(check_active(active_rates), rates);
+    }
+    return bp::make_tuple(rates, sigma, norm);
+  }
+
+  // (twist (w; v_O) of the end-effector link, joint rates, sigma, closure norm).
+  bp::tuple end_effector_twist(const VecX& angles, const VecX& active_rates) {
+    VecX rates(n());
+    Vec6 twist;
+    double sigma, norm;
+    {
+      Lock lock(*this);
+      evaluate(check(angles));
+      norm = normalised_error_here();
+      sigma = rates_here(check_active(active_rates), rates);
+      twist = twist_here(rates);
+    }
+    return bp::make_tuple(twist, rates, sigma, norm);
+  }
+
+  // Batches: (k, n) configurations and (k, n - 6) active rates.
+  bp::tuple joint_rates_batch(const RowMatX& Q, const RowMatX& R) {
+    check_batch(Q, R);
+    const Eigen::Index k = Q.rows();
+    RowMatX rates(k, n());
+    VecX sigma(k), norm(k);
+    {
+      Lock lock(*this);
+      VecX row(n());
+      for (Eigen::Index t = 0; t < k; ++t) {
+        evaluate(Q.row(t).transpose());
+        norm[t] = normalised_error_here();
+        sigma[t] = rates_here(R.row(t).transpose(), row);
+        rates.row(t) = row.transpose();
+      }
+    }
+    return bp::make_tuple(rates, sigma, norm);
+  }
+
+  bp::tuple end_effector_twist_batch(const RowMatX& Q, const RowMatX& R) {
+    check_batch(Q, R);
+    const Eigen::Index k = Q.rows();
+    RowMatX twists(k, 6);
+    VecX sigma(k), norm(k);
+    {
+      Lock lock(*this);
+      VecX row(n());
+      for (Eigen::Index t = 0; t < k; ++t) {
+        evaluate(Q.row(t).transpose());
+        norm[t] = normalised_error_here();
+        sigma[t] = rates_here(R.row(t).transpose(), row);
+        twists.row(t) = twist_here(row).transpose();
+      }
+    }
+    return bp::make_tuple(twists, sigma, norm);
+  }
+
+  // Damped Newton from a guess (its active angles replaced), or from home
+  // moved along its tangent and then from home itself (guess None).
+  SolveResult solve(const VecX& actives, const bp::object& guess, int max_iterations) {
+    const VecX a = check_active(actives);
+    const bool from_home = guess.is_none();
+    VecX start;
+    if (!from_home) start = check(bp::extract<VecX>(guess)());
+    Lock lock(*this);
+    return from_home ? solve_from_home(a, max_iterations) : solve_from(a, start, max_iterations);
+  }
+
+  // Many solves from home: (k, n) angles (NaN rows where no closed
+  // configuration with a regular J_p was found) and the status of each.
+  bp::tuple solve_batch(const RowMatX& A, int max_iterations) {
+    if (A.cols() != int(active_.size())) throw std::invalid_argument("(k, n - 6) actives needed");
+    const Eigen::Index k = A.rows();
+    RowMatX out(k, n());
+    Eigen::VectorXi status(k);
+    {
+      Lock lock(*this);
+      for (Eigen::Index t = 0; t < k; ++t) {
+        const SolveResult r = solve_from_home(A.row(t).transpose(), max_iterations);
+        const bool ok = r.converged() && regular(r);
+        status[t] = ok ? 0 : (r.converged() ? 3 : int(r.status));
+        if (ok)
+          out.row(t) = r.angles.transpose();
+        else
+          out.row(t).setConstant(std::numeric_limits<double>::quiet_NaN());
+      }
+    }
+    return bp::make_tuple(out, status);
+  }
+
+  // Whether J_p is regular at a converged solution: the certified bound, else an SVD.
+  bool regular(const SolveResult& r) const {
+    return r.sigma_bound > s_.singular_tolerance ||
+           sigma_ratio(r.passive_matrix) > s_.singular_tolerance;
+  }
+
+  // The smallest clearance between non-adjacent links at angles.
+  Clearance clearance(const VecX& angles) {
+    Lock lock(*this);
+    return measure(check(angles));
+  }
+
+  // Every pair's capsule distance at angles (in pair order).
+  VecX distances(const VecX& angles) {
+    Lock lock(*this);
+    to_pinocchio(check(angles), measure_q_);
+    pinocchio::forwardKinematics(model_, measure_data_, measure_q_);
+    pinocchio::updateGeometryPlacements(model_, measure_data_, geometry_, geometry_data_);
+    pinocchio::computeDistances(geometry_, geometry_data_);
+    VecX out(geometry_data_.distanceResults.size());
+    for (std::size_t k = 0; k < geometry_data_.distanceResults.size(); ++k)
+      out[k] = geometry_data_.distanceResults[k].min_distance;
+    return out;
+  }
+
+  // (n, 3) joint positions and the end-effector placement (4 x 4) at angles.
+  bp::tuple placements(const VecX& angles) {
+    RowMatX positions(n(), 3);
+    Eigen::Matrix4d ee;
+    {
+      Lock lock(*this);
+      evaluate(check(angles));
+      for (int i = 0; i < n(); ++i)
+        positions.row(i) = data_.oMi[joint_ids_[i]].translation().transpose();
+      ee = pinocchio::updateFramePlacement(model_, data_, ee_frame_).toHomogeneousMatrix();
+    }
+    return bp::make_tuple(positions, ee);
+  }
+
+
+  // Seconds per call of each primitive of one Newton iteration, at angles
+  // (benchmarks/bench_closure.py reports them).
+  bp::dict primitive_times(const VecX& angles, int count) {
+    bp::dict out;
+    std::vector<std::pair<std::string, double>> times;
+    {
+      Lock lock(*this);
+      check(angles);
+      auto clock = [] { return std::chrono::steady_clock::now(); };
+      auto per = [count](auto t0, auto t1) {
+        return std::chrono::duration<double>(t1 - t0).count() / count;
+      };
+      auto t0 = clock();
+      for (int i = 0; i < count; ++i) to_pinocchio(angles, q_pin_);
+      auto t1 = clock();
+      times.emplace_back("configuration", per(t0, t1));
+      t0 = clock();
+      for (int i = 0; i < count; ++i) pinocchio::forwardKinematics(model_, data_, q_pin_);
+      t1 = clock();
+      times.emplace_back("forwardKinematics", per(t0, t1));
+      t0 = clock();
+      for (int i = 0; i < count; ++i) weld_.calc(model_, data_, weld_data_);
+      t1 = clock();
+      times.emplace_back("constraint calc", per(t0, t1));
+      t0 = clock();
+      for (int i = 0; i < count; ++i) pinocchio::computeJointJacobians(model_, data_);
+      t1 = clock();
+      times.emplace_back("computeJointJacobians", per(t0, t1));
+      t0 = clock();
+      for (int i = 0; i < count; ++i) weld_.jacobian(model_, data_, weld_data_, pin_jc_);
+      t1 = clock();
+      times.emplace_back("constraint jacobian", per(t0, t1));
+      Mat6 jlog;
+      t0 = clock();
+      for (int i = 0; i < count; ++i) pinocchio::Jlog6(weld_data_.c1Mc2.inverse(), jlog);
+      t1 = clock();
+      times.emplace_back("Jlog6", per(t0, t1));
+      const Mat6 jp = passive_derivative();
+      Vec6 x = Vec6::Zero();
+      t0 = clock();
+      for (int i = 0; i < count; ++i) x += Eigen::PartialPivLU<Mat6>(jp).solve(error());
+      t1 = clock();
+      times.emplace_back("LU solve", per(t0, t1));
+      VecX a = angles;
+      t0 = clock();
+      for (int i = 0; i < count; ++i) evaluate(a);
+      t1 = clock();
+      times.emplace_back("evaluate", per(t0, t1));
+      t0 = clock();
+      for (int i = 0; i < count; ++i) x += passive_derivative().col(0);
+      t1 = clock();
+      times.emplace_back("passive derivative", per(t0, t1));
+    }
+    for (auto& kv : times) out[kv.first] = kv.second;
+    return out;
+  }
+
+  // ---------------------------------------------------------------- internals
+
+  struct Lock {
+    ReleaseGIL released;  // released first, so that waiting for the mutex lets Python run
+    std::lock_guard<std::mutex> guard;
+    explicit Lock(Engine& e) : released(), guard(e.mutex_) {}
+  };
+
+  const VecX& check(const VecX& angles) const {
+    if (angles.size() != n()) throw std::invalid_argument("a configuration of n angles is needed");
+    return angles;
+  }
+  const VecX& check_active(const VecX& values) const {
+    if (values.size() != int(active_.size()))
+      throw std::invalid_argument("one value per active joint is needed");
+    return values;
+  }
+  void check_batch(const RowMatX& Q, const RowMatX& R) const {
+    if (Q.cols() != n() || R.cols() != int(active_.size()) || Q.rows() != R.rows())
+      throw std::invalid_argument("(k, n) configurations and (k, n - 6) rates are needed");
+  }
+
+  void to_pinocchio(const VecX& angles, VecX& q) const {
+    for (int i = 0; i < n(); ++i) {
+      if (continuous_[i]) {
+        ::sincos(angles[i], &q[idx_q_[i] + 1], &q[idx_q_[i]]);
+      } else {
+        q[idx_q_[i]] = angles[i];
+      }
+    }
+  }
+
+  Mat6x columns(const Mat6x& m, const std::vector<int>& cols) const {
+    Mat6x out(6, cols.size());
+    for (std::size_t k = 0; k < cols.size(); ++k) out.col(k) = m.col(cols[k]);
+    return out;
+  }
+  Mat6 columns6(const Mat6x& m, const std::vector<int>& cols) const {
+    Mat6 out;
+    for (int k = 0; k < 6; ++k) out.col(k) = m.col(cols[k]);
+    return out;
+  }
+
+  // Joint rates at the evaluated configuration. Returns sigma_min / sigma_max
+  // of the normalised J_p when it is at most singular_tolerance (the rates are
+  // then NaN) or close to it, else a certified lower bound on it.
+  double rates_here(const VecX& active_rates, VecX& rates) {
+    loop_jacobian_here();
+    Mat6 jp;
+    Eigen::Matrix<double, 6, Eigen::Dynamic> ja(6, active_.size());
+    for (int k = 0; k < 6; ++k) jp.col(k) = loop_.col(passive_[k]);
+    for (std::size_t k = 0; k < active_.size(); ++k) ja.col(k) = loop_.col(active_[k]);
+    jp.bottomRows<3>() /= scale_;
+    ja.bottomRows<3>() /= scale_;
+    for (std::size_t k = 0; k < active_.size(); ++k) rates[active_[k]] = active_rates[k];
+    // A certified lower bound settles regular J_p; the SVD is taken only otherwise.
+    Eigen::FullPivLU<Mat6> lu(jp);
+    double sigma = 0.0;
+    if (lu.isInvertible()) {
+      const Mat6 inverse = lu.inverse();
+      sigma = 1.0 / (jp.norm() * inverse.norm());
+      if (sigma > s_.singular_tolerance) {
+        const Vec6 passive = inverse * (-(ja.lazyProduct(active_rates)));
+        for (int k = 0; k < 6; ++k) rates[passive_[k]] = passive[k];
+        return sigma;
+      }
+    }
+    sigma = sigma_ratio(jp);
+    if (sigma > s_.singular_tolerance) {
+      Eigen::JacobiSVD<Mat6> svd(jp, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      const Vec6 passive = svd.solve(-(ja.lazyProduct(active_rates)));
+      for (int k = 0; k < 6; ++k) rates[passive_[k]] = passive[k];
+      return sigma;
+    }
+    for (int k = 0; k < 6; ++k) rates[passive_[k]] = std::numeric_limits<double>::quiet_NaN();
+    return sigma;
+  }
+
+  // The end-effector twist (w; v_O) for joint rates, kinematics evaluated.
+  Vec6 twist_here(const VecX& rates) {
+    // loop_jacobian_here() computed the joint Jacobians at this configuration.
+    pin_jee_.setZero(6, model_.nv);
+    pinocchio::getFrameJacobian(model_, data_, ee_frame_, pinocchio::WORLD, pin_jee_);
+    Vec6 motion = Vec6::Zero();
+    for (int i = 0; i < n(); ++i) motion += pin_jee_.col(idx_v_[i]) * rates[i];
+    Vec6 twist;
+    twist << motion.tail<3>(), motion.head<3>();
+    return twist;
+  }
+
+  // Damped Newton on the passive joints from angles (evaluated unless told).
+  // Returns the iterations; stagnated is set when no step fraction down to
+  // min_step reduces the normalised error. The data hold the kinematics of
+  // the returned angles.
+  int newton(VecX& angles, int max_iterations, bool evaluated, bool& stagnated) {
+    stagnated = false;
+    if (!evaluated) evaluate(angles);
+    int iterations = 0;
+    VecX trial(n());
+    while (!converged() && iterations < max_iterations) {
+      const Mat6 jp = passive_derivative();
+      const Vec6 step = Eigen::PartialPivLU<Mat6>(jp).solve(-error());
+      const double raw = raw_, merit = merit_;
+      double alpha = 1.0;
+      while (true) {
+        trial = angles;
+        for (int k = 0; k < 6; ++k) trial[passive_[k]] += alpha * step[k];
+        evaluate(trial);
+        if (merit_ <= (1.0 - s_.armijo * alpha) * merit) break;  // false for NaN
+        alpha *= 0.5;
+        if (alpha < s_.min_step) {
+          evaluate(angles);
+          raw_ = raw, merit_ = merit;
+          stagnated = true;
+          return iterations;
+        }
+      }
+      angles.swap(trial);
+      ++iterations;
+    }
+    return iterations;
+  }
+
+  void finish(SolveResult& r, VecX& angles, int iterations, bool stagnated) {
+    r.iterations = iterations;
+    r.error_norm = raw_;
+    r.normalised_error = merit_;
+    r.status = converged() ? SolveStatus::converged
+                           : (stagnated ? SolveStatus::stagnated : SolveStatus::budget);
+    // Within the tolerance of closure Jlog6 is the identity: J_c alone gives sigma.
+    r.passive_matrix = paper_passive(columns6(constraint_jacobian(), passive_));
+    r.sigma_bound = sigma_ratio_bound(r.passive_matrix);
+    r.angles.swap(angles);
+  }
+
+  SolveResult solve_from(const VecX& a, VecX angles, int max_iterations) {
+    for (std::size_t k = 0; k < active_.size(); ++k) angles[active_[k]] = a[k];
+    bool stagnated = false;
+    const int it = newton(angles, max_iterations, false, stagnated);
+    SolveResult r;
+    finish(r, angles, it, stagnated);
+    return r;
+  }
+
+  SolveResult solve_from_home(const VecX& a, int max_iterations) {
+    VecX angles(n());
+    int total = 0;
+    bool stagnated = false;
+    for (int attempt = tangent_.cols() ? 0 : 1; attempt < 2; ++attempt) {
+      angles.setZero();
+      for (std::size_t k = 0; k < active_.size(); ++k) angles[active_[k]] = a[k];
+      if (attempt == 0) {
+        // The prediction uses the actives' pose (angles wrapped): a huge active
+        // angle must not make a huge passive start.
+        VecX wrapped(a.size());
+        for (Eigen::Index k = 0; k < a.size(); ++k) wrapped[k] = wrap(a[k]);
+        const Vec6 predicted = tangent_ * wrapped;
+        for (int k = 0; k < 6; ++k) angles[passive_[k]] = predicted[k];
+      }
+      total += newton(angles, max_iterations - total, false, stagnated);
+      if (converged() || total >= max_iterations) break;
+    }
+    SolveResult r;
+    finish(r, angles, total, stagnated);
+    return r;
+  }
+
+  Clearance measure(const VecX& angles) {
+    to_pinocchio(angles, measure_q_);
+    pinocchio::forwardKinematics(model_, measure_data_, measure_q_);
+    pinocchio::updateGeometryPlacements(model_, measure_data_, geometry_, geometry_data_);
+    pinocchio::computeDistances(geometry_, geometry_data_);
+    Clearance c;
+    const std::size_t count = geometry_data_.distanceResults.size();
+    for (std::size_t k = 0; k < count; ++k)
+      c.distance = std::min(c.distance, geometry_data_.distanceResults[k].min_distance);
+    // The tie-break: the first pair (in pair order) within the tie tolerance.
+    const double tie = c.distance + s_.tie_tolerance * scale_;
+    for (std::size_t k = 0; k < count; ++k) {
+      if (geometry_data_.distanceResults[k].min_distance <= tie) {
+        c.pair = int(k);
+        c.link1 = links_[k].first, c.link2 = links_[k].second;
+        break;
+      }
+    }
+    return c;
+  }
+
+  double diameter_here() const {
+    double d = 0.0;
+    for (int i = 0; i < n(); ++i)
+      for (int j = i + 1; j < n(); ++j)
+        d = std::max(d, (data_.oMi[joint_ids_[i]].translation() -
+                         data_.oMi[joint_ids_[j]].translation()).norm());
+    return d;
+  }
+
+  pinocchio::Model model_;
+  pinocchio::FrameAnchorConstraintModel weld_;
+  pinocchio::GeometryModel geometry_;
+  pinocchio::Data data_, measure_data_;
+  pinocchio::FrameAnchorConstraintData weld_data_;
+  pinocchio::GeometryData geometry_data_;
+  int ee_frame_;
+  double scale_;
+  Settings s_;
+  std::vector<int> joint_ids_, idx_q_, idx_v_;
+  std::vector<bool> continuous_;
+  std::vector<std::pair<int, int>> links_;
+  std::vector<int> active_, passive_;
+  VecX low_, high_;
+  Vec6 weights_;
+  double raw_tolerance_ = 0.0, raw_ = 0.0, merit_ = 0.0;
+  VecX q_pin_, measure_q_;
+  Mat6x jc_, de_, loop_, jee_, tangent_;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
+  std::mutex mutex_;
+};
+
+// ------------------------------------------------------------------ tracker
+
+// A continuation along a path of active angles. At each solution it keeps
+// the Jacobian and the LU factors of J_p: a step predicts the passive motion
+// with them (Eq. 10), corrects by chord iterations, falls back to the damped
+// Newton, then refreshes them. Singularity monitor: a reference SVD of the
+// normalised J_p and Weyl's inequality |sigma_i(A + E) - sigma_i(A)| <= |E|_F
+// bound sigma_min / sigma_max from below, an SVD taken only when the bound
+// drops below half the reference ratio or the threshold. Interference: with
+// clearance c measured and sum |dq| = s turned since, no two links can have
+// touched while reach * s < c, reach = safety * diameter * (1 + 2 turned);
+// the clearance is measured again only when a step could break that bound.
+struct Tracker {
+  Engine& e;
+  const Settings& s;
+  int n, na;
+  VecX angles;
+  bool check_interference;
+  Clearance clearance;
+  double since = 0.0, diameter = 0.0, turned = 0.0, margin;
+  Mat6x J, Ja;
+  Eigen::FullPivLU<Mat6> lu;
+  Mat6 reference;
+  double s_max = 0.0, s_min = 0.0, sigma = 0.0, det_sign = 0.0;
+  // What stopped the last failed step.
+  StopCause cause = StopCause::none;
+  double value = 0.0;
+  int joint = -1;
+  double joint_value = 0.0;
+
+  Tracker(Engine& engine, const VecX& start, bool interference)
+      : e(engine), s(engine.settings()), n(engine.n()), na(engine.n() - 6), angles(start),
+        check_interference(interference), margin(engine.settings().clearance_margin * engine.scale_) {
+    if (check_interference) clearance = e.measure(angles);
+    e.evaluate(angles);
+    diameter = e.diameter_here();
+    refresh();
+    set_reference(e.paper_passive(e.columns6(J, e.passive_)));
+    const double det = lu.determinant();
+    det_sign = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+  }
+
+  void refresh() {
+    J = e.derivative();
+    Ja = e.columns(J, e.active_);
+    lu.compute(e.columns6(J, e.passive_));
+  }
+  void set_reference(const Mat6& jp) {
+    Eigen::JacobiSVD<Mat6> svd(jp);
+    const Vec6 sv = svd.singularValues();
+    reference = jp, s_max = sv[0], s_min = sv[5];
+    sigma = s_max > 0.0 ? s_min / s_max : 0.0;
+  }
+  double reach() const { return s.reach_safety * diameter * (1.0 + 2.0 * turned); }
+  double exact_sigma() {
+    e.evaluate(angles);
+    return sigma_ratio(e.paper_passive(e.columns6(J, e.passive_)));
+  }
+  bool may_touch(double motion, double share) {
+    if (reach() * (since + motion) < share * clearance.distance) return false;
+    if (since > 0.0) {
+      clearance = e.measure(angles);
+      since = 0.0;
+      return reach() * motion >= share * clearance.distance;
+    }
+    return true;
+  }
+  bool fail(StopCause c, double v = 0.0) {
+    cause = c, value = v;
+    return false;
+  }
+
+  // Move the actives to target on the current branch; false with the cause set if not.
+  bool advance(const VecX& target, StopReason& reason, StopCause& inner, double& inner_value) {
+    VecX start(na);
+    for (int k = 0; k < na; ++k) start[k] = angles[e.active_[k]];
+    double done = 0.0, piece = 1.0;
+    inner = StopCause::none;
+    while (true) {
+      const VecX goal =
+          done + piece >= 1.0 ? target : VecX(start + (done + piece) * (target - start));
+      if (step(goal)) {
+        done += piece;
+        if (done >= 1.0) return true;
+        piece = std::min(2.0 * piece, 1.0 - done);
+        continue;
+      }
+      if (cause == StopCause::sigma || cause == StopCause::determinant) {
+        reason = StopReason::singularity;
+        return false;
+      }
+      if (cause == StopCause::clearance && clearance.distance < margin) {
+        reason = StopReason::interference;
+        return false;
+      }
+      piece /= 2.0;
+      if (piece < std::pow(0.5, s.max_halvings)) {
+        if (cause == StopCause::clearance) {
+          reason = StopReason::interference;
+          return false;
+        }
+        if (cause == StopCause::limit) {
+          reason = StopReason::joint_limit;
+          return false;
+        }
+        // The corrector fails on the smallest step: near a fold it does, say so.
+        const double sg = exact_sigma();
+        if (sg < s.near_singular * s.track_singular_tolerance) {
+          inner = cause, inner_value = value;
+          cause = StopCause::sigma, value = sg;
+          reason = StopReason::singularity;
+          return false;
+        }
+        reason = StopReason::no_convergence;
+        return false;
+      }
+    }
+  }
+
+  bool step(const VecX& goal) {
+    VecX d_active(na);
+    for (int k = 0; k < na; ++k) d_active[k] = goal[k] - angles[e.active_[k]];
+    const Vec6 predicted = -lu.solve(Ja * d_active);
+    if (check_interference &&
+        may_touch(predicted.cwiseAbs().sum() + d_active.cwiseAbs().sum(), s.predicted_share))
+      return fail(StopCause::clearance);
+    VecX an = angles;
+    for (int k = 0; k < na; ++k) an[e.active_[k]] = goal[k];
+    for (int k = 0; k < 6; ++k) an[e.passive_[k]] += predicted[k];
+    e.evaluate(an);
+    double raw = e.raw_, merit = e.merit_;
+    VecX trial(n);
+    for (int i = 0; i < s.chord_iterations; ++i) {
+      if (e.converged(raw, merit)) break;
+      const Vec6 correction = -lu.solve(e.error());
+      trial = an;
+      for (int k = 0; k < 6; ++k) trial[e.passive_[k]] += correction[k];
+      e.evaluate(trial);
+      if (!(e.merit_ <= s.chord_contraction * merit)) break;
+      an.swap(trial);
+      raw = e.raw_, merit = e.merit_;
+    }
+    if (!e.converged(raw, merit)) {
+      e.evaluate(an);
+      bool stagnated = false;
+      e.newton(an, s.corrector_iterations, true, stagnated);
+      if (!e.converged()) return fail(StopCause::corrector, e.raw_);
+    }
+    for (int i = 0; i < n; ++i) {
+      if (an[i] < e.low_[i] || an[i] > e.high_[i]) {
+        joint = i, joint_value = an[i];
+        return fail(StopCause::limit);
+      }
+    }
+    const VecX motion = (an - angles).cwiseAbs();
+    if (motion.maxCoeff() > s.max_joint_step) return fail(StopCause::joint_step, motion.maxCoeff());
+    const double moved = motion.sum();
+    if (check_interference && may_touch(moved, 1.0)) return fail(StopCause::clearance);
+    double correction_size = 0.0;
+    for (int k = 0; k < 6; ++k)
+      correction_size =
+          std::max(correction_size,
+                   std::abs(an[e.passive_[k]] - angles[e.passive_[k]] - predicted[k]));
+    if (correction_size > s.correction_ratio * predicted.cwiseAbs().maxCoeff() + s.absolute_step)
+      return fail(StopCause::branch, correction_size);
+    // The data hold the corrected configuration's kinematics.
+    const Mat6x Jn = e.derivative();
+    const Mat6 jpn = e.columns6(Jn, e.passive_);
+    Eigen::FullPivLU<Mat6> lun(jpn);
+    const Mat6 jp = e.paper_passive(jpn);
+    const double gap = (jp - reference).norm();
+    double sg = (s_min - gap) / (s_max + gap);
+    const bool exact = sg < std::max(s.track_singular_tolerance, 0.5 * sigma);
+    if (exact) sg = sigma_ratio(jp);
+    const double det = lun.determinant();
+    const double sign = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+    if (sign != det_sign) return fail(StopCause::determinant, sg);
+    if (sg < s.track_singular_tolerance) return fail(StopCause::sigma, sg);
+    if (exact) set_reference(jp);
+    angles.swap(an);
+    J = Jn, Ja = e.columns(Jn, e.active_), lu = lun;
+    if (check_interference) {
+      since += moved;
+      turned += moved;
+      if (turned > s.remeasure_turn) diameter = e.diameter_here(), turned = 0.0;
+    }
+    return true;
+  }
+
+  // Rows first..last-1 of path; stops at the first row not reached.
+  TrackResult run(const RowMatX& path, int first, int last) {
+    TrackResult r;
+    r.configurations.resize(std::max(0, last - first), n);
+    int row = first;
+    for (; row < last; ++row) {
+      StopCause inner = StopCause::none;
+      double inner_value = 0.0;
+      StopReason reason = StopReason::none;
+      if (!advance(path.row(row).transpose(), reason, inner, inner_value)) {
+        r.reason = reason, r.cause = cause, r.value = value;
+        r.inner = inner, r.inner_value = inner_value;
+        r.joint = joint, r.joint_value = joint_value;
+        if (reason == StopReason::interference) r.clearance = clearance;
+        break;
+      }
+      r.configurations.row(row - first) = angles.transpose();
+    }
+    r.rows = row - first;
+    r.configurations.conservativeResize(r.rows, n);
+    r.last_configuration = angles;
+    if (r.stopped()) r.sigma = exact_sigma();
+    return r;
+  }
+};
+
+// The Python face of a tracker: it keeps its engine alive and locks it per call.
+struct TrackerHandle {
+  std::shared_ptr<Engine> engine;
+  std::unique_ptr<Tracker> tracker;
+  double start_sigma = 0.0;
+  TrackResult run(const RowMatX& path, int first, int last) {
+    if (path.cols() != engine->n() - 6) throw std::invalid_argument("(T, n - 6) path needed");
+    if (first < 0 || last > path.rows() || first > last) throw std::out_of_range("rows");
+    Engine::Lock lock(*engine);
+    return tracker->run(path, first, last);
+  }
+  VecX angles() const { return tracker->angles; }
+};
+
+std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engine,
+                                            const VecX& start, bool check_interference) {
+  auto handle = std::make_shared<TrackerHandle>();
+  handle->engine = engine;
+  {
+    Engine::Lock lock(*engine);
+    handle->tracker.reset(new Tracker(*engine, engine->check(start), check_interference));
+    handle->start_sigma = handle->tracker->sigma;
+  }
+  return handle;
+}
+
+// ------------------------------------------------------------------ bindings
+
+std::shared_ptr<Engine> make_engine(const pinocchio::Model& model,
+                                    const pinocchio::FrameAnchorConstraintModel& weld,
+                                    const pinocchio::GeometryModel& geometry,
+                                    const bp::object& joint_ids, const bp::object& pair_links,
+                                    int end_effector_frame, double length_scale,
+                                    const Eigen::MatrixXd& limits, const bp::object& active,
+                                    const Settings& settings) {
+  return std::make_shared<Engine>(model, weld, geometry, joint_ids, pair_links,
+                                  end_effector_frame, length_scale, limits, active, settings);
+}
+
+void translate_invalid(const std::invalid_argument& error) {
+  PyErr_SetString(PyExc_ValueError, error.what());
+}
+
+#define FIELD(name) .def_readwrite(#name, &Settings::name)
+
+}  // namespace lkm
+
+BOOST_PYTHON_MODULE(_engine) {
+  using namespace lkm;
+  eigenpy::enableEigenPy();
+  eigenpy::enableEigenPySpecific<Mat6>();
+  eigenpy::enableEigenPySpecific<RowMatX>();
+  eigenpy::enableEigenPySpecific<Eigen::Matrix<double, 6, Eigen::Dynamic>>();
+  bp::register_exception_translator<std::invalid_argument>(&translate_invalid);
+
+  bp::scope().attr("PINOCCHIO_VERSION") = std::string(PINOCCHIO_VERSION);
+
+  bp::class_<Settings>("Settings", "Every constant of the closure solve and the tracker.")
+      FIELD(tolerance) FIELD(rounding_floor) FIELD(max_iterations) FIELD(armijo) FIELD(min_step)
+      FIELD(singular_tolerance) FIELD(corrector_iterations) FIELD(chord_iterations)
+      FIELD(chord_contraction) FIELD(max_joint_step) FIELD(reach_safety) FIELD(remeasure_turn)
+      FIELD(predicted_share) FIELD(clearance_margin) FIELD(max_halvings)
+      FIELD(track_singular_tolerance) FIELD(near_singular) FIELD(correction_ratio)
+      FIELD(absolute_step) FIELD(tie_tolerance);
+
+  bp::enum_<SolveStatus>("SolveStatus")
+      .value("CONVERGED", SolveStatus::converged)
+      .value("BUDGET", SolveStatus::budget)
+      .value("STAGNATED", SolveStatus::stagnated);
+  bp::enum_<StopReason>("StopReason")
+      .value("NONE", StopReason::none)
+      .value("SINGULARITY", StopReason::singularity)
+      .value("INTERFERENCE", StopReason::interference)
+      .value("JOINT_LIMIT", StopReason::joint_limit)
+      .value("NO_CONVERGENCE", StopReason::no_convergence);
+  bp::enum_<StopCause>("StopCause")
+      .value("NONE", StopCause::none)
+      .value("SIGMA", StopCause::sigma)
+      .value("DETERMINANT", StopCause::determinant)
+      .value("CLEARANCE", StopCause::clearance)
+      .value("LIMIT", StopCause::limit)
+      .value("CORRECTOR", StopCause::corrector)
+      .value("JOINT_STEP", StopCause::joint_step)
+      .value("BRANCH", StopCause::branch)
+      .value("START_SINGULAR", StopCause::start_singular);
+
+  bp::class_<Clearance>("Clearance", bp::no_init)
+      .def_readonly("distance", &Clearance::distance)
+      .def_readonly("pair", &Clearance::pair)
+      .def_readonly("link1", &Clearance::link1)
+      .def_readonly("link2", &Clearance::link2);
+
+  bp::class_<SolveResult>("SolveResult", bp::no_init)
+      .add_property("angles", bp::make_getter(&SolveResult::angles, bp::return_value_policy<bp::return_by_value>()))
+      .def_readonly("iterations", &SolveResult::iterations)
+      .def_readonly("error_norm", &SolveResult::error_norm)
+      .def_readonly("normalised_error", &SolveResult::normalised_error)
+      .def_readonly("status", &SolveResult::status)
+      .def_readonly("sigma_bound", &SolveResult::sigma_bound)
+      .add_property("passive_matrix", bp::make_getter(&SolveResult::passive_matrix, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("converged", &SolveResult::converged);
+
+  bp::class_<TrackResult>("TrackResult", bp::no_init)
+      .add_property("configurations", bp::make_getter(&TrackResult::configurations, bp::return_value_policy<bp::return_by_value>()))
+      .def_readonly("rows", &TrackResult::rows)
+      .def_readonly("reason", &TrackResult::reason)
+      .def_readonly("cause", &TrackResult::cause)
+      .def_readonly("inner", &TrackResult::inner)
+      .def_readonly("value", &TrackResult::value)
+      .def_readonly("inner_value", &TrackResult::inner_value)
+      .def_readonly("joint", &TrackResult::joint)
+      .def_readonly("joint_value", &TrackResult::joint_value)
+      .add_property("clearance", bp::make_getter(&TrackResult::clearance, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("last_configuration", bp::make_getter(&TrackResult::last_configuration, bp::return_value_policy<bp::return_by_value>()))
+      .def_readonly("sigma", &TrackResult::sigma)
+      .add_property("stopped", &TrackResult::stopped);
+
+  bp::class_<TrackerHandle, std::shared_ptr<TrackerHandle>, boost::noncopyable>("Tracker", bp::no_init)
+      .def("run", &TrackerHandle::run, (bp::arg("path"), bp::arg("first"), bp::arg("last")),
+           "Track rows first..last-1 of a (T, n - 6) path of active angles.")
+      .def_readonly("start_sigma", &TrackerHandle::start_sigma)
+      .add_property("angles", &TrackerHandle::angles);
+
+  bp::class_<Engine, std::shared_ptr<Engine>, boost::noncopyable>(
+      "Engine", "The closure engine of one manipulator and actuation.", bp::no_init)
+      .def("__init__", bp::make_constructor(&make_engine, bp::default_call_policies(),
+                                            (bp::arg("model"), bp::arg("weld"), bp::arg("geometry"),
+                                             bp::arg("joint_ids"), bp::arg("pair_links"),
+                                             bp::arg("end_effector_frame"), bp::arg("length_scale"),
+                                             bp::arg("limits"), bp::arg("active"),
+                                             bp::arg("settings"))))
+      .add_property("settings", bp::make_function(&Engine::settings, bp::return_value_policy<bp::copy_const_reference>()))
+      .add_property("raw_tolerance", &Engine::raw_tolerance)
+      .def("closure_error", &Engine::closure_error)
+      .def("closure_norm", &Engine::closure_norm)
+      .def("loop_jacobian", &Engine::loop_jacobian)
+      .def("closure_error_jacobian", &Engine::closure_error_jacobian)
+      .def("joint_rates", &Engine::joint_rates)
+      .def("end_effector_twist", &Engine::end_effector_twist)
+      .def("joint_rates_batch", &Engine::joint_rates_batch)
+      .def("end_effector_twist_batch", &Engine::end_effector_twist_batch)
+      .def("solve", &Engine::solve, (bp::arg("actives"), bp::arg("guess"), bp::arg("max_iterations")))
+      .def("solve_batch", &Engine::solve_batch)
+      .def("regular", &Engine::regular)
+      .def("clearance", &Engine::clearance)
+      .def("distances", &Engine::distances)
+      .def("placements", &Engine::placements)
+      .def("primitive_times", &Engine::primitive_times);
+
+  bp::def("tracker", &make_tracker, (bp::arg("engine"), bp::arg("start"), bp::arg("check_interference")),
+          "A continuation from a closed configuration (see Tracker.run).");
+}
