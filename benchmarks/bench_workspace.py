@@ -18,7 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 import lkm_pin
-from lkm_pin import workspace
+from lkm_pin.analysis.workspace import WorkspaceResult
 
 
 def main() -> None:
@@ -29,17 +29,16 @@ def main() -> None:
     args = parser.parse_args()
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
     # Untimed: first-use costs (imports of the summary's hull, the solver's set-up).
-    workspace.sample(robot, 4, args.range, seed=1, progress=False)
+    robot.sample_workspace(4, args.range, seed=1, progress=False)
     rates: dict[str, float] = {}
 
-    def run(check: bool, workers: int) -> workspace.WorkspaceResult:
+    def run(check: bool, workers: int) -> WorkspaceResult:
         if workers == 1:
-            return workspace.sample(
-                robot, args.samples, args.range, seed=0, check_interference=check, progress=False
+            return robot.sample_workspace(
+                args.samples, args.range, seed=0, check_interference=check, progress=False
             )
         with ProcessPoolExecutor(workers) as pool:
-            return workspace.sample(
-                robot,
+            return robot.sample_workspace(
                 args.samples,
                 args.range,
                 seed=0,

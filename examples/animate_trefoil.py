@@ -8,7 +8,6 @@ from __future__ import annotations
 import argparse
 
 import lkm_pin
-from lkm_pin import closure
 from lkm_pin.view import Viewer, wait_forever
 
 
@@ -20,7 +19,7 @@ def main() -> None:
 
     # 1. The paper's trefoil and a closed loop of active angles, home and back.
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
-    path = closure.demo_path(robot, rows=150)
+    path = robot.demo_path(rows=150)
 
     # 2. Track it: every row a closed configuration on the home branch.
     configurations = robot.track(path)

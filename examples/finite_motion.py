@@ -8,35 +8,36 @@ from __future__ import annotations
 import numpy as np
 
 import lkm_pin
-from lkm_pin import closure
+from lkm_pin.analysis import closure
 
 
 def main() -> None:
     # 1. The paper's trefoil, actuated at A, B, C, J, K, L.
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
 
-    # 2. Close the loop for some active angles (radians, ascending loop order).
-    result = closure.solve(robot, [0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
+    # 2. Close the loop for some active angles (radians, ascending loop order); the
+    #    analysis function returns the full result (iterations, closure error).
+    result = closure.solve(robot.loop, robot.actuation, [0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
     print("closed configuration:", np.round(result.q, 6))
     print(f"  {result.iterations} iterations, closure error {result.error_norm:.1e}")
 
     # 3. Every assembly mode the multi-start search finds at home.
-    for k, mode in enumerate(closure.assembly_modes(robot, np.zeros(6))):
-        print(f"mode {k}: {np.round(mode.q, 4)}")
+    for k, q in enumerate(robot.assembly_modes(np.zeros(6))):
+        print(f"mode {k}: {np.round(q, 4)}")
 
     # 4. Track a loop of active motion and watch the smallest singular value of J_p.
-    path = closure.demo_path(robot, rows=101)
+    path = robot.demo_path(rows=101)
     Q = robot.track(path)
     sigma = [robot.singularity(q).jp_singular_values for q in Q[::20]]
     print("sigma_min / sigma_max along the path:", [round(float(s[-1] / s[0]), 4) for s in sigma])
     print("back home:", np.allclose(Q[-1], 0.0, atol=1e-9))
 
     # 5. Drive it towards a collision of links KL and GH: tracking stops before they touch.
-    line = closure.line_path(robot, [0.3, -0.2, 0.25, 0.1, -0.3, 0.2], rows=100)
+    line = robot.line_path([0.3, -0.2, 0.25, 0.1, -0.3, 0.2], rows=100)
     try:
         robot.track(line)
     except lkm_pin.TrackingError as stop:
-        print(f"stopped at row {stop.step}: {stop.reason}")
+        print(f"stopped at row {stop.step}: {stop.reason.value}: {stop.detail}")
 
 
 if __name__ == "__main__":

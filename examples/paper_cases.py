@@ -20,7 +20,7 @@ def main() -> None:
     # 2. The loop Jacobian at home (Eq. 7), from Pinocchio's constraint Jacobian.
     with np.printoptions(suppress=True, linewidth=120):
         print("loop Jacobian, columns A..L, rows (w; v_O):")
-        print(robot.loop_jacobian())
+        print(np.round(robot.loop_jacobian(), 9) + 0.0)
     print("mobility (Grubler, instantaneous):", tuple(robot.mobility()))
 
     # 3. Each case: passive rates (Eq. 10) and end-effector twist (Eq. 15).

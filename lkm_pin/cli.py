@@ -26,9 +26,10 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import __version__
 from .analysis.closure import assembly_modes, solve
@@ -38,6 +39,7 @@ from .knots import trefoil
 from .manipulator import KnotManipulator, load_urdf
 from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
 from .progress import ProgressBar
+from .screws import Twist
 
 if TYPE_CHECKING:
     from .view import Viewer
@@ -46,16 +48,26 @@ if TYPE_CHECKING:
 PRINT_ZERO = 1e-9
 
 
-def _fmt(values: np.ndarray, digits: int = 6) -> str:
+def _cleaned(values: np.ndarray) -> np.ndarray:
+    """Values with rounding noise (and -0) printed as 0: below PRINT_ZERO of the largest."""
+    values = np.asarray(values, dtype=float)
     size = max(1.0, float(np.abs(values).max()))
-    cleaned = np.where(np.abs(values) < PRINT_ZERO * size, 0.0, values)
-    return "[" + ", ".join(f"{x:.{digits}g}" for x in cleaned) + "]"
+    return np.where(np.abs(values) < PRINT_ZERO * size, 0.0, values)
+
+
+def _fmt(values: np.ndarray, digits: int = 6) -> str:
+    return "[" + ", ".join(f"{x:.{digits}g}" for x in _cleaned(values)) + "]"
 
 
 def _twist_text(values: np.ndarray) -> str:
     text = _fmt(values)
     parts = text[1:-1].split(", ")
     return "[" + ", ".join(parts[:3]) + "; " + ", ".join(parts[3:]) + "]"
+
+
+def _twist(robot: KnotManipulator, rates: Sequence[float], q: ArrayLike | None = None) -> Twist:
+    """The end-effector twist of one vector of active rates (argparse gives one flat list)."""
+    return cast(Twist, robot.end_effector_twist(rates, q))
 
 
 def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
@@ -158,7 +170,7 @@ def cmd_rates(args: argparse.Namespace) -> int:
     """Print passive rates and the end-effector twist for given active rates."""
     robot = _robot_from_args(args)
     passive = robot.passive_rates(args.rates)
-    twist = robot.end_effector_twist(args.rates)
+    twist = _twist(robot, args.rates)
     print(f"{robot!r}")
     print(f"active {robot.active}: {_fmt(np.asarray(args.rates, dtype=float))} rad/s")
     print(
@@ -196,7 +208,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     print(f"mobility: Grubler-Kutzbach {grubler}, instantaneous {instantaneous}")
     print("loop Jacobian at home, columns A..L, rows (w; v_O):")
     with np.printoptions(suppress=True, linewidth=160, precision=6):
-        print(robot.loop_jacobian())
+        print(_cleaned(robot.loop_jacobian()))
     sets = robot.admissible_active_sets()
     candidates = math.comb(robot.n, 6)
     print(
@@ -376,10 +388,10 @@ def cmd_view(args: argparse.Namespace) -> int:
     robot, viewer = _viewer_for(args)
     with viewer:
         if args.twist:
-            viewer.show_twist(robot.end_effector_twist(args.twist))
+            viewer.show_twist(_twist(robot, args.twist))
         note = ""
         if args.animate:
-            path = track(robot, demo_path(robot, args.rows))
+            path = robot.track(robot.demo_path(args.rows))
             viewer.play(path, fps=args.fps)
             note = (
                 f"\nplaying a tracked demonstration loop of {len(path)} configurations "
@@ -393,12 +405,13 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
     """Render the scene to a PNG with headless Chromium."""
     from .view import snapshot
 
+    _check_writable(args.output, "output")
     robot, viewer = _viewer_for(args)
     with viewer:
         if args.q is not None:
             viewer.show(args.q)
         if args.twist:
-            viewer.show_twist(robot.end_effector_twist(args.twist, args.q))
+            viewer.show_twist(_twist(robot, args.twist, args.q))
         out = snapshot(viewer, args.output, width=args.width, height=args.height)
     print(f"wrote {out}")
     return 0

@@ -172,6 +172,11 @@ def nearest_joints(n: int, fixed_link: int) -> tuple[int, ...]:
     return tuple(sorted(forward + backward))
 
 
+def is_float_vector(value: object, size: int) -> bool:
+    """Whether value is already a float64 array of this shape (the engine checks the rest)."""
+    return type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,)
+
+
 def check_configuration(q: object, labels: Sequence[str], name: str = "q") -> NDArray[np.float64]:
     """A loop-order configuration (None means home) as a finite float array of n angles."""
     n = len(labels)

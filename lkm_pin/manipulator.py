@@ -14,10 +14,9 @@ order (angular; linear), expressed in the fixed frame at joint A.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import pinocchio as pin
@@ -116,7 +115,9 @@ class KnotManipulator:
             )
         cut_index = default_cut(n, fixed) if cut is None else parse_joint(knot.labels, cut, "cut")
         radius = (
-            DEFAULT_RADIUS_FRACTION * float(knot.lengths.min()) if link_radius is None else link_radius
+            DEFAULT_RADIUS_FRACTION * float(knot.lengths.min())
+            if link_radius is None
+            else link_radius
         )
         check_positive("link_radius", radius)
         sphere = 2.0 * radius if joint_radius is None else joint_radius
@@ -208,7 +209,9 @@ class KnotManipulator:
         Changing only ``active``, ``joint_limits``, ``link_radius``,
         ``joint_radius`` or ``density`` reuses the loop model (no URDF is
         emitted or parsed); ``fixed_link``, ``end_effector_link`` or ``cut``
-        make a new one.
+        make a new one. None means what it means to the constructor:
+        ``joint_limits=None`` removes every limit, and ``active``, ``link_radius``
+        or ``joint_radius`` None take the constructor's default (a new loop model).
         """
         current: dict[str, object] = {
             "active": self.active,
@@ -223,12 +226,16 @@ class KnotManipulator:
         unknown = set(options) - set(current)
         if unknown:
             raise InputError("options", sorted(unknown), f"some of {sorted(current)}")
-        if {"fixed_link", "end_effector_link", "cut"} & set(options):
+        defaults = {key for key, value in options.items() if value is None} - {"joint_limits"}
+        if {"fixed_link", "end_effector_link", "cut"} & set(options) or defaults:
             current.update(options)
             return KnotManipulator(self.knot, **current)  # type: ignore[arg-type]
-        limits = options.get("joint_limits")
         loop = self.loop.replace(
-            limits=None if limits is None else parse_limits(self.labels, limits),  # type: ignore[arg-type]
+            limits=(
+                parse_limits(self.labels, options["joint_limits"])  # type: ignore[arg-type]
+                if "joint_limits" in options
+                else None
+            ),
             link_radius=options.get("link_radius"),  # type: ignore[arg-type]
             joint_radius=options.get("joint_radius"),  # type: ignore[arg-type]
             density=options.get("density"),  # type: ignore[arg-type]

@@ -115,10 +115,41 @@ def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndar
     return float(np.linalg.norm(p1 + s * d1 - (p2 + t * d2)))
 
 
+def joint_positions(knot: lkm_pin.LatticeKnot, q: np.ndarray, fixed: int, cut: int) -> np.ndarray:
+    """(n, 3) joint positions of the tree cut at joint cut with link fixed fixed, by PoE.
+
+    Branch 1 runs forward through joints fixed, ..., cut; branch 2 backward through
+    fixed - 1, ..., cut + 1 (angles negated). Each joint sits on its tree parent, so
+    its position is its vertex moved by the joints before it on its branch.
+    """
+    n = knot.n
+    home = np.vstack([knot.home_axes.T, np.cross(knot.vertices, knot.home_axes).T]).T
+    forward = [(fixed + t) % n for t in range((cut - fixed) % n + 1)]
+    backward = [(fixed - 1 - t) % n for t in range(n - len(forward))]
+    positions = np.zeros((n, 3))
+    for branch, sign in ((forward, 1.0), (backward, -1.0)):
+        T = pin.SE3.Identity()
+        for i in branch:
+            positions[i] = T.act(knot.vertices[i])
+            T = T * exp_screw(home[i], sign * q[i])
+    return positions
+
+
+def link_motion(knot: lkm_pin.LatticeKnot, q: np.ndarray, fixed: int, link: int) -> pin.SE3:
+    """Rigid motion of a link from home at a closed q: exps of joints fixed, ..., link - 1."""
+    n = knot.n
+    home = np.vstack([knot.home_axes.T, np.cross(knot.vertices, knot.home_axes).T]).T
+    T = pin.SE3.Identity()
+    for t in range((link - fixed) % n):
+        i = (fixed + t) % n
+        T = T * exp_screw(home[i], q[i])
+    return T
+
+
 def stick_distances(robot, q: np.ndarray) -> dict[tuple[int, int], float]:
-    """Axis distances of all non-adjacent link pairs at q, from the joint positions."""
-    positions = robot.joint_positions(q)
+    """Axis distances of all non-adjacent link pairs at q, from the PoE joint positions."""
     n = robot.n
+    positions = joint_positions(robot.knot, q, robot.fixed_link, robot.labels.index(robot.cut))
     ends = {k: (positions[(k - 1) % n], positions[k]) for k in range(n)}
     out = {}
     for i in range(n):
@@ -126,4 +157,43 @@ def stick_distances(robot, q: np.ndarray) -> dict[tuple[int, int], float]:
             if (i - j) % n in (1, n - 1):
                 continue
             out[(i, j)] = segment_distance(*ends[i], *ends[j])
+    return out
+
+
+def stick_inertias(knot: lkm_pin.LatticeKnot, radius: float, density: float) -> list[pin.Inertia]:
+    """Each link's solid cylinder as a fixed-frame inertia at home (link k: vertex k-1 to k).
+
+    Mass rho pi r^2 l at the stick's midpoint; about it m r^2 / 2 along the stick
+    and m (3 r^2 + l^2) / 12 across it.
+    """
+    out = []
+    for k in range(knot.n):
+        start, end = knot.vertices[(k - 1) % knot.n], knot.vertices[k]
+        length = float(np.linalg.norm(end - start))
+        u = (end - start) / length
+        mass = density * np.pi * radius**2 * length
+        along = np.outer(u, u)
+        rotational = 0.5 * mass * radius**2 * along + mass * (3 * radius**2 + length**2) / 12 * (
+            np.eye(3) - along
+        )
+        out.append(pin.Inertia(mass, 0.5 * (start + end), rotational))
+    return out
+
+
+def world_inertias(model: pin.Model) -> list[pin.Inertia]:
+    """The inertia of each joint's body in the fixed frame at the neutral configuration."""
+    data = model.createData()
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    return [data.oMi[j].act(model.inertias[j]) for j in range(model.njoints)]
+
+
+def expected_world_inertias(
+    model: pin.Model, knot: lkm_pin.LatticeKnot, radius: float, density: float
+) -> list[pin.Inertia]:
+    """:func:`stick_inertias` summed per Pinocchio joint, by the parent joint of frame link_k."""
+    sticks = stick_inertias(knot, radius, density)
+    out = [pin.Inertia.Zero() for _ in range(model.njoints)]
+    for k in range(knot.n):
+        joint = model.frames[model.getFrameId(f"link_{k}")].parentJoint
+        out[joint] = out[joint] + sticks[k]
     return out

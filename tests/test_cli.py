@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin import kernel
 from lkm_pin.cli import PROGRESS_ROWS, main
 from lkm_pin.view import find_chromium
+from reference import paper_jacobian
 
 
 def test_report_prints_cases_and_marks_the_one_disagreement(capsys):
@@ -55,6 +55,17 @@ def test_info_reads_a_urdf_file(tmp_path, capsys, paper_robot):
     out = capsys.readouterr().out
     assert "Grubler-Kutzbach 6, instantaneous 6" in out
     assert "748 of the 924" in out
+
+
+def test_info_prints_the_loop_jacobian_of_eq_7(capsys):
+    """Lkm info prints Eq. 7's loop Jacobian of the paper's trefoil, with no -0 noise."""
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    lines = out.split("rows (w; v_O):\n")[1].split("]]")[0] + "]]"
+    assert "-0." not in lines
+    printed = np.array([[float(x) for x in row.strip(" []").split()] for row in lines.splitlines()])
+    np.testing.assert_allclose(printed, paper_jacobian(150, 100, 50), rtol=0, atol=1e-6)
+    assert "Grubler-Kutzbach 6, instantaneous 6" in out
 
 
 def test_bad_input_exits_2_with_the_reason(capsys):
@@ -261,6 +272,7 @@ def test_workspace_command_prints_and_plots(tmp_path, capsys):
         ["track", "-o", "/nonexistent/dir/q.csv"],
         ["workspace", "--plot", "/nonexistent/dir/w.png", "--samples", "5"],
         ["view", "--port", "99999"],
+        ["snapshot", "/nonexistent/dir/s.png"],
     ],
 )
 def test_bad_command_lines_exit_2(argv, capsys):
@@ -278,15 +290,6 @@ def test_binary_files_are_refused(tmp_path, capsys):
     assert "not a text" in capsys.readouterr().err
 
 
-def test_info_says_which_implementation_solves(capsys, monkeypatch):
-    assert main(["info"]) == 0
-    expected = "compiled kernels" if kernel.enabled() else "Python implementation"
-    assert f"closure solve and tracking: {expected}" in capsys.readouterr().out
-    monkeypatch.setattr(kernel, "use", False)
-    assert main(["info"]) == 0
-    assert "Python implementation (switched off: LKM_PIN_KERNEL=0" in capsys.readouterr().out
-
-
 COMMITTED_URDF = str(Path(__file__).resolve().parents[1] / "urdf" / "trefoil_lkm.urdf")
 
 
@@ -299,12 +302,14 @@ COMMITTED_URDF = str(Path(__file__).resolve().parents[1] / "urdf" / "trefoil_lkm
     ],
 )
 def test_knot_options_that_cannot_apply_are_errors(argv, named, capsys):
+    """Knot options that a URDF file or a catalogue knot overrides are refused by name."""
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert f"no {named} with it" in err
 
 
 def test_urdf_file_takes_active_set_and_cut(capsys):
+    """--active and --cut apply to a loaded URDF file."""
     argv = ["info", "--urdf-file", COMMITTED_URDF, "--active", "ABCDEG", "--cut", "A"]
     assert main(argv) == 0
     first = capsys.readouterr().out.splitlines()[0]
@@ -313,6 +318,7 @@ def test_urdf_file_takes_active_set_and_cut(capsys):
 
 
 def test_workspace_takes_limits_per_joint(capsys):
+    """--joint-limit LABEL=LOW:HIGH limits one joint; a bad label is refused."""
     argv = ["workspace", "--samples", "12", "--no-progress", "--joint-limit", "D=-0.05:0.05"]
     assert main(argv) == 0
     out = capsys.readouterr().out

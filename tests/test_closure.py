@@ -6,12 +6,10 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin import closure
-from lkm_pin.errors import ClosureError, InputError, TrackingError
+from lkm_pin.analysis import closure
+from lkm_pin.engine import DEFAULT_SETTINGS
+from lkm_pin.errors import ClosureError, InputError, StopReason, TrackingError
 from reference import paper_jacobian, poe_reference
-
-# Every test here runs on the compiled kernels and on the Python implementation.
-pytestmark = pytest.mark.usefixtures("backend")
 
 #: The solve must close the loop to this (issue requirement), raw 6D norm.
 CLOSED = 1e-10
@@ -53,7 +51,9 @@ def test_solution_does_not_depend_on_the_cut(paper_knot):
 
 def test_solve_reports_iterations_and_singular_value(paper_robot):
     """The result carries the iteration count, the error and sigma_min / sigma_max of J_p."""
-    result = closure.solve(paper_robot, [0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
+    result = closure.solve(
+        paper_robot.loop, paper_robot.actuation, [0.1, 0.0, -0.1, 0.05, 0.0, 0.1]
+    )
     assert 1 <= result.iterations <= 10
     assert result.error_norm < CLOSED
     report = paper_robot.singularity(result.q)
@@ -63,7 +63,7 @@ def test_solve_reports_iterations_and_singular_value(paper_robot):
 
 def test_home_is_a_fixed_point(paper_robot):
     """Zero active angles from home need no iteration and return home."""
-    result = closure.solve(paper_robot, np.zeros(6))
+    result = closure.solve(paper_robot.loop, paper_robot.actuation, np.zeros(6))
     assert result.iterations == 0
     np.testing.assert_array_equal(result.q, np.zeros(12))
 
@@ -84,7 +84,12 @@ def test_unreachable_input_raises_closure_error(paper_robot):
 def test_iteration_budget_is_reported(paper_robot):
     """Running out of iterations is a ClosureError that says so."""
     with pytest.raises(ClosureError, match=r"budget ran out .*after 1 iterations"):
-        closure.solve(paper_robot, [0.2, 0.1, -0.1, 0.1, 0.1, 0.1], max_iterations=1)
+        closure.solve(
+            paper_robot.loop,
+            paper_robot.actuation,
+            [0.2, 0.1, -0.1, 0.1, 0.1, 0.1],
+            max_iterations=1,
+        )
 
 
 def test_singular_passive_jacobian_at_solution_raises(paper_knot):
@@ -103,7 +108,7 @@ def test_bad_active_angles_are_rejected(paper_robot, angles):
 
 def test_assembly_modes_at_home(paper_knot, paper_robot):
     """At home the search finds distinct closed modes, home first, each verified independently."""
-    modes = closure.assembly_modes(paper_robot, np.zeros(6), starts=256)
+    modes = closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=256)
     assert len(modes) == 2  # the README's count
     np.testing.assert_allclose(modes[0].q, 0.0, atol=1e-9)
     for i, mode in enumerate(modes):
@@ -145,7 +150,8 @@ def test_track_stops_before_the_singularity(paper_robot):
         paper_robot.track(path, check_interference=False)
     error = info.value
     assert 0.8 * 400 < error.step < 0.95 * 400
-    assert "singular" in error.reason
+    assert error.reason is StopReason.SINGULARITY
+    assert "singularity: sigma_min / sigma_max of J_p" in str(error)
     assert error.configurations.shape == (error.step, 12)
     last = error.last_configuration
     assert paper_robot.is_closed(last) and paper_robot.is_closed(error.configurations[-1])
@@ -153,7 +159,7 @@ def test_track_stops_before_the_singularity(paper_robot):
     assert np.abs(last - error.configurations[-1]).max() < 0.1
     s = paper_robot.singularity(last).jp_singular_values
     assert s[-1] / s[0] == pytest.approx(error.smallest_singular_value, rel=1e-6)
-    assert s[-1] / s[0] >= closure.TRACK_SINGULAR_TOLERANCE
+    assert s[-1] / s[0] >= DEFAULT_SETTINGS.track_singular_tolerance
     # Nearer the singularity than anywhere earlier on the path.
     earlier = paper_robot.singularity(error.configurations[error.step // 2]).jp_singular_values
     assert s[-1] / s[0] < 0.1 * earlier[-1] / earlier[0]
@@ -161,13 +167,33 @@ def test_track_stops_before_the_singularity(paper_robot):
 
 def test_track_keeps_the_assembly_mode(paper_robot):
     """Tracking from the second mode at home stays on that mode's branch."""
-    modes = closure.assembly_modes(paper_robot, np.zeros(6), starts=128)
+    modes = closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=128)
     second = modes[1].q
     path = np.linspace(0.0, 1.0, 101)[:, None] * np.array([0.05, 0.0, 0.0, 0.0, 0.0, -0.05])
     Q_home = paper_robot.track(path)
     Q_second = paper_robot.track(path, q_start=second)
     assert np.abs(closure.wrap_angles(Q_second - Q_home)).max(axis=1).min() > 1.0
     assert np.abs(closure.wrap_angles(Q_second[-1] - second)).max() < 0.5
+
+
+@pytest.mark.parametrize("rows", [2, 26, 61])
+def test_track_reports_progress_after_each_row(paper_robot, rows):
+    """The progress callback sees rows 1..T-1 in order, each with the total T-1."""
+    path = np.linspace(0.0, 1.0, rows)[:, None] * np.array([0.05, 0.0, 0.0, 0.0, 0.0, -0.05])
+    seen = []
+    paper_robot.track(path, progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(t, rows - 1) for t in range(1, rows)]
+
+
+def test_track_progress_stops_at_the_last_row_reached(paper_robot):
+    """When tracking stops, progress has been reported up to the last row tracked."""
+    path = np.linspace(0.0, 1.0, 401)[:, None] * TOWARD_SINGULARITY
+    seen = []
+    with pytest.raises(TrackingError) as info:
+        paper_robot.track(
+            path, check_interference=False, progress=lambda done, total: seen.append(done)
+        )
+    assert seen == list(range(1, info.value.step))
 
 
 def test_track_rejects_bad_starts(paper_robot):
@@ -216,15 +242,15 @@ def test_singularity_stops_are_called_so_however_coarse_the_path(paper_robot, ro
     path = np.linspace(0.0, 1.0, rows)[:, None] * TOWARD_SINGULARITY
     with pytest.raises(TrackingError) as info:
         paper_robot.track(path, check_interference=False)
-    assert info.value.kind == "singularity"
+    assert info.value.reason is StopReason.SINGULARITY
     s = paper_robot.singularity(info.value.last_configuration).jp_singular_values
-    assert s[-1] / s[0] < closure.NEAR_SINGULAR * closure.TRACK_SINGULAR_TOLERANCE
+    assert s[-1] / s[0] < DEFAULT_SETTINGS.near_singular * DEFAULT_SETTINGS.track_singular_tolerance
 
 
 def test_assembly_modes_use_the_limit_range_beyond_pi(paper_knot):
     """With limits (-2.5, 3.5) the flipped mode is returned with D, F, I = +pi, within limits."""
     robot = lkm_pin.KnotManipulator(paper_knot, joint_limits=(-2.5, 3.5))
-    modes = closure.assembly_modes(robot, np.zeros(6), starts=64)
+    modes = closure.assembly_modes(robot.loop, robot.actuation, np.zeros(6), starts=64)
     assert len(modes) == 2
     flipped = modes[1].q
     assert flipped[3] == pytest.approx(np.pi) and flipped[5] == pytest.approx(np.pi)
@@ -235,7 +261,7 @@ def test_assembly_modes_use_the_limit_range_beyond_pi(paper_knot):
 def test_bad_start_counts_are_rejected(paper_robot, starts):
     """The number of starts must be a non-negative integer."""
     with pytest.raises(InputError, match="starts"):
-        closure.assembly_modes(paper_robot, np.zeros(6), starts=starts)
+        closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=starts)
 
 
 def test_track_accepts_a_start_closed_to_the_closure_tolerance(paper_robot):

@@ -2,16 +2,43 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import lkm_pin
 from lkm_pin.errors import InputError, KnotGeometryError
-from reference import EXACT, paper_jacobian, poe_reference
+from lkm_pin.knots import catalog
+from lkm_pin.model import loop as loop_module
+from reference import (
+    EXACT,
+    expected_world_inertias,
+    joint_positions,
+    link_motion,
+    paper_jacobian,
+    poe_reference,
+    stick_distances,
+    world_inertias,
+)
 
 DIMS = (1.3, 0.8, 0.3)
+
+#: Catalogue knots with an admissible active set at home (12, 12 and 14 sticks).
+LOOPS = ["trefoil", "trefoil_mirror", "figure_eight"]
+
+#: Options that replace can change on the loop model it has (see test_replace_*).
+REUSED_OPTIONS = ["active", "joint_limits", "link_radius", "joint_radius", "density", "all"]
+
+#: Capsule distances of one geometry at two radii: the same coal computation, so
+#: they differ by 2 (r' - r) up to rounding (relative to the knot size).
+RADIUS_SHIFT_TOLERANCE = 1e-12
+
+#: Coal's capsule distance against the segment distance of reference.py (as in
+#: test_interference).
+CAPSULE_TOLERANCE = 1e-6
 
 
 @pytest.mark.parametrize("fixed", range(12))
@@ -46,26 +73,25 @@ def _closed_configurations(robot, count, seed):
     return found
 
 
-def test_velocity_analysis_away_from_home_is_cut_independent(paper_knot):
+@pytest.mark.parametrize("cut", range(12))
+def test_velocity_analysis_away_from_home_is_cut_independent(paper_knot, paper_robot, cut):
     """At closed configurations away from home, every cut gives the same J, rates and twist."""
-    reference = lkm_pin.KnotManipulator(paper_knot)
+    robot = lkm_pin.KnotManipulator(paper_knot, cut=cut)
     rates = np.arange(1.0, 7.0)
-    for q in _closed_configurations(reference, 3, seed=4):
-        J = reference.loop_jacobian(q)
+    for q in _closed_configurations(paper_robot, 3, seed=4):
+        J = paper_robot.loop_jacobian(q)
         _, columns = poe_reference(paper_knot, q, 5)
         np.testing.assert_allclose(J, columns, atol=EXACT * 150)
-        assert np.linalg.norm(J @ reference.joint_rates(rates, q)) < 1e-9 * 150 * 100
-        for cut in range(12):
-            robot = lkm_pin.KnotManipulator(paper_knot, cut=cut)
-            np.testing.assert_allclose(robot.loop_jacobian(q), J, atol=1e-9)
-            np.testing.assert_allclose(
-                robot.joint_rates(rates, q), reference.joint_rates(rates, q), atol=1e-8
-            )
-            np.testing.assert_allclose(
-                robot.end_effector_twist(rates, q).vector,
-                reference.end_effector_twist(rates, q).vector,
-                atol=1e-6,
-            )
+        assert np.linalg.norm(J @ paper_robot.joint_rates(rates, q)) < 1e-9 * 150 * 100
+        np.testing.assert_allclose(robot.loop_jacobian(q), J, atol=1e-9)
+        np.testing.assert_allclose(
+            robot.joint_rates(rates, q), paper_robot.joint_rates(rates, q), atol=1e-8
+        )
+        np.testing.assert_allclose(
+            robot.end_effector_twist(rates, q).vector,
+            paper_robot.end_effector_twist(rates, q).vector,
+            atol=1e-6,
+        )
 
 
 def test_loop_jacobian_refuses_an_open_configuration(paper_robot):
@@ -85,6 +111,30 @@ def test_pinocchio_index_maps_round_trip(paper_robot, rng):
     limited = lkm_pin.KnotManipulator(paper_robot.knot, joint_limits=(-3.1, 3.1))
     assert limited.model.nq == 12
     np.testing.assert_allclose(limited.from_pinocchio(limited.to_pinocchio(q)), q)
+
+
+@pytest.mark.parametrize(("fixed", "ee"), [(0, 6), (0, 3), (2, 9), (5, 4), (11, 1)])
+@pytest.mark.parametrize("cut", [None, 0, 7])
+def test_placements_match_products_of_exponentials(fixed, ee, cut, rng):
+    """Joint positions (any q) and the end-effector's motion from home (closed q) are PoE's."""
+    knot = lkm_pin.trefoil(*DIMS)
+    robot = lkm_pin.KnotManipulator(knot, fixed_link=fixed, end_effector_link=ee, cut=cut)
+    tree_cut = robot.labels.index(robot.cut)
+    q_open = rng.uniform(-np.pi, np.pi, 12)
+    np.testing.assert_allclose(
+        robot.joint_positions(q_open),
+        joint_positions(knot, q_open, fixed, tree_cut),
+        rtol=0,
+        atol=EXACT * knot.scale,
+    )
+    q = _closed_configurations(robot, 1, seed=fixed)[0]
+    moved = robot.end_effector_placement(q) * robot.end_effector_placement().inverse()
+    np.testing.assert_allclose(
+        moved.homogeneous,
+        link_motion(knot, q, fixed, ee).homogeneous,
+        rtol=0,
+        atol=EXACT * knot.scale,
+    )
 
 
 def test_joint_positions_at_home_are_the_vertices(paper_robot, paper_knot):
@@ -154,3 +204,179 @@ def test_labels_with_spaces_are_rejected():
     square = [(0, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)]
     with pytest.raises(KnotGeometryError, match="without spaces or commas"):
         lkm_pin.LatticeKnot.from_vertices(square, labels=["A", "B C", "D", "E"])
+
+
+def _forbid_urdf(monkeypatch):
+    """From here on, emitting or parsing URDF text raises AssertionError."""
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("URDF text was emitted or parsed")
+
+    monkeypatch.setattr(loop_module, "build_urdf", forbidden)
+    monkeypatch.setattr(pin, "buildModelFromXML", forbidden)
+    monkeypatch.setattr(pin, "buildGeomFromUrdfString", forbidden)
+
+
+def _home_screws(knot):
+    """The 6 x n joint screws (s; r x s) at home, by products of exponentials from the vertices."""
+    return poe_reference(knot, np.zeros(knot.n), 0)[1]
+
+
+def _another_admissible_set(knot, current):
+    """The first active set (lexicographic) other than current with a rank-6 J_p at home."""
+    scaled = _home_screws(knot)
+    scaled[3:] /= knot.scale
+    for active in itertools.combinations(range(knot.n), knot.n - 6):
+        passive = [i for i in range(knot.n) if i not in active]
+        if active != current and np.linalg.matrix_rank(scaled[:, passive], tol=1e-9) == 6:
+            return active
+    raise AssertionError(f"{knot.name} has no admissible active set at home")
+
+
+def _configuration(robot, where, rng):
+    """Home, or a closed configuration away from it."""
+    if where == "home":
+        return np.zeros(robot.n)
+    while True:
+        try:
+            return robot.solve_closure(rng.uniform(-0.3, 0.3, robot.n - 6))
+        except lkm_pin.ClosureError:
+            continue
+
+
+@pytest.mark.parametrize("name", LOOPS)
+def test_set_active_reuses_the_loop_model(name, monkeypatch, rng):
+    """set_active changes the actuation only: no URDF, the same loop model, rates close the loop."""
+    knot = catalog.get(name)
+    robot = lkm_pin.KnotManipulator(knot)
+    loop = robot.loop
+    active = _another_admissible_set(knot, robot.active_indices)
+    _forbid_urdf(monkeypatch)
+    with pytest.raises(AssertionError, match="URDF text"):
+        lkm_pin.KnotManipulator(knot)  # the guard is live
+    robot.set_active([knot.labels[i] for i in active])
+    assert robot.loop is loop
+    assert robot.active_indices == active
+    assert robot.passive_indices == tuple(i for i in range(knot.n) if i not in active)
+    rates = rng.normal(size=knot.n - 6)
+    theta = robot.joint_rates(rates)
+    np.testing.assert_array_equal(theta[list(active)], rates)
+    residual = _home_screws(knot) @ theta
+    assert np.linalg.norm(residual) <= EXACT * knot.scale * np.linalg.norm(theta)
+
+
+@pytest.mark.parametrize("name", LOOPS)
+@pytest.mark.parametrize("option", REUSED_OPTIONS)
+def test_replace_reuses_the_loop_model(name, option, monkeypatch):
+    """Replacing active, limits, radii or density parses no URDF, keeps the weld, applies it."""
+    knot = catalog.get(name)
+    robot = lkm_pin.KnotManipulator(knot)
+    label = knot.labels[3]
+    values = {
+        "active": _another_admissible_set(knot, robot.active_indices),
+        "joint_limits": {label: (-0.5, 1.0)},
+        "link_radius": 1.5 * robot.link_radius,
+        "joint_radius": 3.0 * robot.joint_radius,
+        "density": 2.5,
+    }
+    options = values if option == "all" else {option: values[option]}
+    before = (robot.active_indices, robot.joint_limits, robot.link_radius, robot.joint_radius)
+    _forbid_urdf(monkeypatch)
+    with pytest.raises(AssertionError, match="URDF text"):
+        robot.replace(cut=knot.labels[0])  # the guard is live: a new cut needs a new tree
+    new = robot.replace(**options)
+    assert new.weld is robot.weld and new.knot is robot.knot
+    assert new.joint_ids == robot.joint_ids and new.cut == robot.cut
+    limits = robot.joint_limits
+    if "joint_limits" in options:
+        limits[3] = (-0.5, 1.0)
+    assert new.active_indices == tuple(options.get("active", robot.active_indices))
+    np.testing.assert_array_equal(new.joint_limits, limits)
+    assert new.link_radius == options.get("link_radius", robot.link_radius)
+    assert new.joint_radius == options.get("joint_radius", robot.joint_radius)
+    assert new.loop.density == options.get("density", 1.0)
+    outside = np.zeros(knot.n)
+    outside[3] = 1.2
+    expected = [f"{label}=1.2 not in [-0.5, 1]"] if "joint_limits" in options else []
+    assert new.limit_violations(outside) == expected
+    # The original is untouched.
+    assert (robot.active_indices, robot.link_radius, robot.joint_radius) == (
+        before[0],
+        before[2],
+        before[3],
+    )
+    np.testing.assert_array_equal(robot.joint_limits, before[1])
+    assert robot.limit_violations(outside) == []
+    np.testing.assert_allclose(
+        new.loop_jacobian(), _home_screws(knot), rtol=0, atol=EXACT * knot.scale
+    )
+
+
+@pytest.mark.parametrize("name", LOOPS)
+@pytest.mark.parametrize("factor", [0.5, 2.0, 4.0])
+@pytest.mark.parametrize("where", ["home", "moved"])
+def test_replace_link_radius_moves_the_clearance_by_twice_the_change(name, factor, where, rng):
+    """The capsules are rebuilt: the clearance falls by exactly 2 (r' - r), as the axes say."""
+    knot = catalog.get(name)
+    robot = lkm_pin.KnotManipulator(knot)
+    q = _configuration(robot, where, rng)
+    radius = factor * robot.link_radius
+    new = robot.replace(link_radius=radius)
+    before, after = robot.clearance(q), new.clearance(q)
+    assert after.links == before.links
+    assert after.distance == pytest.approx(
+        before.distance - 2 * (radius - robot.link_radius),
+        rel=0,
+        abs=RADIUS_SHIFT_TOLERANCE * knot.scale,
+    )
+    axes = min(stick_distances(new, q).values())
+    assert after.distance == pytest.approx(axes - 2 * radius, rel=0, abs=CAPSULE_TOLERANCE)
+
+
+def _assert_inertias_equal(got, expected):
+    scale = max(float(np.abs(inertia.matrix()).max()) for inertia in expected)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_allclose(a.matrix(), b.matrix(), rtol=0, atol=EXACT * scale)
+
+
+@pytest.mark.parametrize("name", LOOPS)
+@pytest.mark.parametrize(("factor", "density"), [(0.5, 1.0), (2.0, 1.0), (2.0, 3.5), (1.0, 0.25)])
+def test_replace_rebuilds_the_inertias(name, factor, density):
+    """After replace the inertias are the sticks' cylinders, as built from scratch and reloaded."""
+    knot = catalog.get(name)
+    robot = lkm_pin.KnotManipulator(knot)
+    radius = factor * robot.link_radius
+    new = robot.replace(link_radius=radius, density=density)
+    scratch = lkm_pin.KnotManipulator(knot, link_radius=radius, density=density)
+    reloaded = lkm_pin.KnotManipulator.from_urdf(new.urdf)
+    assert new.link_radius == radius and new.loop.density == density
+    assert (reloaded.link_radius, reloaded.loop.density) == pytest.approx((radius, density))
+    for model in (new.model, scratch.model, reloaded.model):
+        _assert_inertias_equal(
+            world_inertias(model), expected_world_inertias(model, knot, radius, density)
+        )
+    _assert_inertias_equal(list(new.model.inertias), list(scratch.model.inertias))
+    _assert_inertias_equal(list(reloaded.model.inertias), list(new.model.inertias))
+
+
+@pytest.mark.parametrize(
+    ("options", "expected"),
+    [
+        ({"joint_limits": None}, {"limits": False}),
+        ({"joint_limits": None, "cut": "A"}, {"limits": False}),
+        ({"active": None}, {"active": "ABCJKL"}),
+        ({"link_radius": None}, {"link_radius": 2.5}),
+    ],
+)
+def test_replace_with_none_takes_the_constructors_default(paper_knot, options, expected):
+    """None in replace means what it means to the constructor (no limits, default set, radius)."""
+    robot = lkm_pin.KnotManipulator(
+        paper_knot, active="DEFGHI", joint_limits={"D": (-0.5, 1.0)}, link_radius=4.0
+    )
+    new = robot.replace(**options)
+    if "limits" in expected:
+        assert np.isfinite(new.joint_limits).any() == expected["limits"]
+    if "active" in expected:
+        assert new.active == expected["active"]
+    if "link_radius" in expected:
+        assert new.link_radius == pytest.approx(expected["link_radius"], rel=1e-12)

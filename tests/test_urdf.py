@@ -14,10 +14,26 @@ import yourdfpy
 import lkm_pin
 from lkm_pin.errors import URDFError
 from lkm_pin.paper import paper_manipulator
-from reference import poe_reference
+from reference import EXACT, expected_world_inertias, paper_jacobian, poe_reference, world_inertias
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "urdf" / "trefoil_lkm.urdf"
+
+#: Numbers written to a URDF (repr) and parsed back by Pinocchio or ElementTree: one rounding.
+ROUND_TRIP = 1e-15
+
+#: Vertices recomputed by forward kinematics from the parsed joint origins (relative to L).
+VERTEX_TOLERANCE = 1e-13
+
+#: Options that differ from every default, so that a round trip must carry each of them.
+OPTIONS = {
+    "active": "BCDIJK",
+    "end_effector_link": 4,
+    "joint_limits": {"D": (-0.5, 1.0), "H": (-2.0, 0.25)},
+    "link_radius": 3.0,
+    "joint_radius": 4.5,
+    "density": 2.5,
+}
 
 
 def test_committed_urdf_equals_generator_output():
@@ -41,45 +57,79 @@ def test_yourdfpy_accepts_and_agrees_with_pinocchio(paper_knot, rng, cut):
     q = rng.uniform(-np.pi, np.pi, 12)
     urdf.update_cfg({f"joint_{label}": q[i] for i, label in enumerate(robot.labels)})
     positions = robot.joint_positions(q)
-    for i, name in enumerate(robot.joint_names):
+    for i, jid in enumerate(robot.joint_ids):
+        name = robot.model.names[jid]
+        assert name == f"joint_{robot.labels[i]}"
         child = next(j.child for j in urdf.robot.joints if j.name == name)
         oMc = urdf.get_transform(child, urdf.base_link)
         np.testing.assert_allclose(oMc[:3, 3], positions[i], atol=1e-9)
 
 
+def _assert_same_manipulator(loaded, robot, cut, rng):
+    """Check loaded is robot cut at cut: OPTIONS, vertices, inertias, screws, closure error."""
+    knot = robot.knot
+    assert (loaded.active, loaded.fixed_link, loaded.end_effector_link, loaded.cut) == (
+        OPTIONS["active"],
+        0,
+        OPTIONS["end_effector_link"],
+        robot.labels[cut],
+    )
+    assert loaded.labels == robot.labels
+    np.testing.assert_allclose(
+        loaded.knot.vertices, knot.vertices, rtol=0, atol=VERTEX_TOLERANCE * knot.scale
+    )
+    # The options as requested in OPTIONS (not as the original holds them).
+    limits = np.tile([-np.inf, np.inf], (12, 1))
+    for label, bounds in OPTIONS["joint_limits"].items():
+        limits[knot.index(label)] = bounds
+    np.testing.assert_allclose(loaded.joint_limits, limits, rtol=ROUND_TRIP, atol=0)
+    for option in ("link_radius", "joint_radius"):
+        assert getattr(loaded, option) == pytest.approx(OPTIONS[option], rel=ROUND_TRIP)
+    assert loaded.loop.density == pytest.approx(OPTIONS["density"], rel=ROUND_TRIP)
+    expected = expected_world_inertias(
+        loaded.model, knot, OPTIONS["link_radius"], OPTIONS["density"]
+    )
+    scale = max(float(np.abs(inertia.matrix()).max()) for inertia in expected)
+    for got, want in zip(world_inertias(loaded.model), expected, strict=True):
+        np.testing.assert_allclose(got.matrix(), want.matrix(), rtol=0, atol=EXACT * scale)
+    # Home's clearance: the sticks 50 apart (test_interference) less two radii.
+    assert loaded.clearance().distance == pytest.approx(50.0 - 2 * OPTIONS["link_radius"], abs=1e-6)
+    # Closed at home the loop Jacobian does not depend on the cut: Eq. 7.
+    np.testing.assert_allclose(loaded.loop_jacobian(), robot.loop_jacobian(), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        loaded.loop_jacobian(), paper_jacobian(150, 100, 50), rtol=0, atol=EXACT * 150
+    )
+    # Open, it is the cut tree's: the PoE chain cut at the same joint.
+    q = rng.uniform(-1, 1, 12)
+    error, columns = poe_reference(knot, q, cut)
+    np.testing.assert_allclose(
+        loaded.loop_jacobian(q, check_closed=False), columns, rtol=0, atol=EXACT * 150
+    )
+    np.testing.assert_allclose(loaded.closure_error(q), error, rtol=0, atol=1e-9)
+    return q
+
+
 @pytest.mark.parametrize("cut", range(12))
 def test_round_trip_through_file(tmp_path, paper_knot, rng, cut):
     """Emit, save, load_urdf: the same closed loop (Jacobian, closure error, options) comes back."""
-    robot = lkm_pin.KnotManipulator(paper_knot, active="ABCJKL", cut=cut)
-    path = robot.save_urdf(tmp_path / "trefoil.urdf")
-    loaded = lkm_pin.load_urdf(path)
-    assert (loaded.active, loaded.fixed_link, loaded.end_effector_link, loaded.cut) == (
-        "ABCJKL",
-        0,
-        6,
-        "ABCDEFGHIJKL"[cut],
-    )
-    np.testing.assert_array_equal(loaded.knot.vertices, paper_knot.vertices)
-    q = rng.uniform(-1, 1, 12)
+    robot = lkm_pin.KnotManipulator(paper_knot, cut=cut, **OPTIONS)
+    loaded = lkm_pin.load_urdf(robot.save_urdf(tmp_path / "trefoil.urdf"))
+    q = _assert_same_manipulator(loaded, robot, cut, rng)
     np.testing.assert_allclose(
         loaded.loop_jacobian(q, check_closed=False),
         robot.loop_jacobian(q, check_closed=False),
         atol=1e-12,
     )
-    np.testing.assert_allclose(
-        loaded.closure_error(q), poe_reference(paper_knot, q, cut)[0], atol=1e-9
+    np.testing.assert_allclose(loaded.closure_error(q), robot.closure_error(q), atol=1e-12)
+
+
+@pytest.mark.parametrize("cut", range(12))
+def test_to_urdf_with_another_cut_is_the_same_mechanism(paper_knot, rng, cut):
+    """to_urdf(cut=...) re-cuts the same loop: from_urdf gives its options, screws and error."""
+    robot = lkm_pin.KnotManipulator(paper_knot, **OPTIONS)
+    _assert_same_manipulator(
+        lkm_pin.KnotManipulator.from_urdf(robot.to_urdf(cut=cut)), robot, cut, rng
     )
-    # The options came back too: re-cutting the loaded robot gives the original's text.
-    other = (cut + 3) % 12
-    assert loaded.to_urdf(cut=other) == robot.to_urdf(cut=other)
-
-
-def test_to_urdf_with_another_cut_is_the_same_mechanism(paper_robot):
-    """to_urdf(cut=...) re-cuts the same loop: loading it gives the same loop Jacobian."""
-    for cut in "ABKL":
-        other = lkm_pin.KnotManipulator.from_urdf(paper_robot.to_urdf(cut=cut))
-        assert other.cut == cut
-        np.testing.assert_allclose(other.loop_jacobian(), paper_robot.loop_jacobian(), atol=1e-12)
 
 
 def test_geometry_and_inertias_load_in_pinocchio(paper_robot):
@@ -96,8 +146,12 @@ def test_geometry_and_inertias_load_in_pinocchio(paper_robot):
     ]
     spheres = [g.geometry for g in collision.geometryObjects if isinstance(g.geometry, coal.Sphere)]
     assert len(cylinders) == len(spheres) == 12
-    assert {c.radius for c in cylinders} == {paper_robot.link_radius}
-    assert {s.radius for s in spheres} == {paper_robot.joint_radius}
+    np.testing.assert_allclose(
+        [c.radius for c in cylinders], paper_robot.link_radius, rtol=ROUND_TRIP
+    )
+    np.testing.assert_allclose(
+        [s.radius for s in spheres], paper_robot.joint_radius, rtol=ROUND_TRIP
+    )
     lengths = sorted(2 * c.halfLength for c in cylinders)
     np.testing.assert_allclose(lengths, sorted(paper_robot.knot.lengths), rtol=1e-12)
     assert visual.ngeoms == 24  # 12 sticks + 12 joint spheres
@@ -109,9 +163,19 @@ def test_geometry_and_inertias_load_in_pinocchio(paper_robot):
     assert total == pytest.approx(expected, rel=1e-12)
 
 
-def test_joint_spheres_are_red_where_active(paper_knot):
-    """Active joints' spheres use the red material, passive ones the neutral one."""
-    robot = lkm_pin.KnotManipulator(paper_knot, active="ABCJKL")
+@pytest.mark.parametrize("how", ["constructor", "set_active", "replace"])
+@pytest.mark.parametrize("active", ["ABCJKL", "DEFGHI"])
+def test_joint_spheres_are_red_where_active(paper_knot, how, active):
+    """The URDF, emitted on demand, records the current active set in red and in <lkm:loop>."""
+    if how == "constructor":
+        robot = lkm_pin.KnotManipulator(paper_knot, active=active)
+    else:
+        robot = lkm_pin.KnotManipulator(paper_knot, active="BCDIJK")
+        if how == "set_active":
+            robot.set_active(active)
+        else:
+            robot = robot.replace(active=active)
+    assert lkm_pin.KnotManipulator.from_urdf(robot.urdf).active == active
     urdf = _yourdfpy(robot.urdf)
     colours = {}
     for link in urdf.robot.links:
@@ -119,7 +183,7 @@ def test_joint_spheres_are_red_where_active(paper_knot):
             if visual.name and visual.name.startswith("joint_"):
                 colours[visual.name[-1]] = visual.material.name
     assert colours == {
-        x: "active_joint" if x in "ABCJKL" else "passive_joint" for x in "ABCDEFGHIJKL"
+        x: "active_joint" if x in active else "passive_joint" for x in "ABCDEFGHIJKL"
     }
 
 
@@ -132,8 +196,8 @@ def test_joint_limits_are_written_and_read_back(paper_knot, tmp_path):
     assert types["joint_A"] == "continuous"
     loaded = lkm_pin.load_urdf(robot.save_urdf(tmp_path / "limited.urdf"))
     limits = loaded.joint_limits
-    np.testing.assert_array_equal(limits[3], [-0.5, 1.0])
-    np.testing.assert_array_equal(limits[7], [-2.0, 0.25])  # H is a reversed joint
+    np.testing.assert_allclose(limits[3], [-0.5, 1.0], rtol=ROUND_TRIP, atol=0)
+    np.testing.assert_allclose(limits[7], [-2.0, 0.25], rtol=ROUND_TRIP, atol=0)  # H is reversed
     assert np.all(np.isinf(np.delete(limits, [3, 7], axis=0)))
     np.testing.assert_allclose(loaded.loop_jacobian(), robot.loop_jacobian(), atol=1e-12)
 

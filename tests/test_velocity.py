@@ -11,7 +11,6 @@ from hypothesis import strategies as st
 
 import lkm_pin
 from lkm_pin.errors import ActiveSetError, InputError, NotClosedError, SingularActiveSetError
-from lkm_pin.velocity import compute_closure_error_jacobian
 from reference import CLOSING_DIMENSIONS, EXACT, paper_jacobian, poe_reference
 
 #: Central-difference step [rad] and the agreement expected of it (O(h^2) truncation).
@@ -59,7 +58,7 @@ def test_closure_error_jacobian_matches_central_differences(paper_knot, cut, see
     """Jlog6 @ constraint Jacobian is the derivative of the log6 closure error (central FD)."""
     robot = lkm_pin.KnotManipulator(paper_knot, cut=cut)
     q = np.random.default_rng(seed).uniform(-0.8, 0.8, 12)
-    analytic = compute_closure_error_jacobian(robot, q)
+    analytic = robot.closure_error_jacobian(q)
     numeric = np.zeros((6, 12))
     for i in range(12):
         step = np.zeros(12)
@@ -74,7 +73,7 @@ def test_closure_error_jacobian_matches_central_differences(paper_knot, cut, see
 def test_closure_error_jacobian_is_loop_jacobian_when_closed(paper_robot):
     """At a closed configuration d(error)/dq equals the loop Jacobian up to the weld frame."""
     J = paper_robot.loop_jacobian()
-    D = compute_closure_error_jacobian(paper_robot)
+    D = paper_robot.closure_error_jacobian()
     # The weld frame sits at the cut joint F with the fixed frame's orientation;
     # the error is the real link relative to the ghost: minus J, with the
     # reference point moved from A to F (v_F = v_O + w x F).
@@ -122,6 +121,58 @@ def test_end_effector_twist_is_sum_of_screws_on_either_path(dims, rng):
     np.testing.assert_allclose(twist, -J[:, 6:] @ theta_dot[6:], atol=tol)
 
 
+def _closed_batch(robot, count, rng):
+    """Home and count - 1 closed configurations near it, as a (count, n) array."""
+    rows = [np.zeros(robot.n)]
+    while len(rows) < count:
+        try:
+            rows.append(robot.solve_closure(rng.uniform(-0.3, 0.3, robot.n - 6)))
+        except lkm_pin.ClosureError:
+            continue
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("dims", CLOSING_DIMENSIONS)
+def test_batches_of_rates_and_twists_follow_the_moved_screws(dims, rng):
+    """(k, 6) rates at (k, 12) closed q: each row closes its PoE screws and sums A..F (Eq. 15)."""
+    knot = lkm_pin.trefoil(*dims)
+    robot = lkm_pin.KnotManipulator(knot, active="ABCJKL", end_effector_link=6)
+    Q = _closed_batch(robot, 4, rng)
+    R = rng.normal(size=(4, 6))
+    theta = robot.joint_rates(R, Q)
+    passive = robot.passive_rates(R, Q)
+    twists = robot.end_effector_twist(R, Q)
+    assert theta.shape == (4, 12) and passive.shape == (4, 6) and twists.shape == (4, 6)
+    np.testing.assert_array_equal(theta[:, PAPER_ACTIVE], R)
+    np.testing.assert_array_equal(passive, theta[:, PAPER_PASSIVE])
+    for t in range(4):
+        _, J = poe_reference(knot, Q[t], 5)
+        tol = EXACT * max(dims) * np.linalg.norm(theta[t])
+        assert np.linalg.norm(J @ theta[t]) <= tol
+        np.testing.assert_allclose(twists[t], J[:, :6] @ theta[t, :6], rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize(
+    ("rates", "q", "error", "match"),
+    [
+        (np.ones((3, 6)), np.zeros((2, 12)), InputError, "one configuration per row"),
+        (np.ones((2, 6)), np.zeros((2, 11)), InputError, "finite joint angles"),
+        (np.ones((2, 5)), np.zeros((2, 12)), InputError, "ABCJKL"),
+        (
+            np.ones((2, 6)),
+            np.array([np.zeros(12), np.r_[0, 0, 0, 0.1, np.zeros(8)]]),
+            NotClosedError,
+            "does not close",
+        ),
+    ],
+)
+@pytest.mark.parametrize("method", ["joint_rates", "passive_rates", "end_effector_twist"])
+def test_bad_batches_are_rejected(paper_robot, method, rates, q, error, match):
+    """A batch with mismatched rows, wrong widths or an open row raises, naming the problem."""
+    with pytest.raises(error, match=match):
+        getattr(paper_robot, method)(rates, q)
+
+
 def test_mobility_at_home(paper_robot):
     """Eq. 1 gives 6; the loop Jacobian has rank 6 at home, so 6 instantaneous too."""
     mobility = paper_robot.mobility()
@@ -144,7 +195,7 @@ def _independent_admissible(J: np.ndarray) -> list[str]:
 
 def test_admissible_active_sets_at_home(paper_robot):
     """The admissible sets are exactly those with a rank-6 complement in Eq. 7 (748 of 924)."""
-    sets = lkm_pin.admissible_active_sets(paper_robot)
+    sets = paper_robot.admissible_active_sets()
     expected = _independent_admissible(paper_jacobian(150, 100, 50))
     assert sets == expected
     assert "ABCJKL" in sets

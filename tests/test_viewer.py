@@ -137,9 +137,7 @@ def test_show_twist_names_pitch_and_amplitude(viewer, paper_robot):
 
 def test_play_accepts_paths_and_rejects_bad_ones(viewer, paper_robot):
     """An animation of a tracked path is sent; a path of the wrong width is refused."""
-    from lkm_pin.closure import demo_path
-
-    Q = paper_robot.track(demo_path(paper_robot, 20))
+    Q = paper_robot.track(paper_robot.demo_path(20))
     viewer.play(Q, fps=20)
     viewer.play(Q[:3], fps=50, live=True)
     with pytest.raises(lkm_pin.InputError, match=r"\(T, 12\)"):
@@ -247,6 +245,7 @@ def test_server_survives_many_browser_connections(viewer):
     ],
 )
 def test_a_server_that_does_not_start_is_an_error_in_time(monkeypatch, program, message):
+    """A server that stays silent or exits early is a ViewerError within the timeout."""
     real_popen = viewer_module.subprocess.Popen
     started = []
 

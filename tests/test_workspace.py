@@ -8,14 +8,15 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin import workspace
+from lkm_pin.analysis import workspace
+from lkm_pin.errors import StopReason
 from reference import poe_reference, stick_distances
 
 
 @pytest.fixture(scope="module")
 def sampled():
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), joint_limits=(-1.0, 1.0))
-    return robot, workspace.sample(robot, 96, 0.3, seed=3, progress=False)
+    return robot, workspace.sample(robot.loop, robot.actuation, 96, 0.3, seed=3, progress=False)
 
 
 def test_kept_samples_are_closed_collision_free_and_within_limits(sampled):
@@ -25,6 +26,8 @@ def test_kept_samples_are_closed_collision_free_and_within_limits(sampled):
     assert 0 < k <= 96
     assert result.configurations.shape == (k, 12) and result.poses.shape == (k, 4, 4)
     assert result.positions.shape == (k, 3) and len(result.reasons) == 96
+    assert sum(reason is None for reason in result.reasons) == k
+    assert all(reason is None or isinstance(reason, StopReason) for reason in result.reasons)
     np.testing.assert_array_equal(result.configurations[:, [0, 1, 2, 9, 10, 11]], result.active)
     for q in result.configurations[::8]:
         assert np.linalg.norm(poe_reference(robot.knot, q, 5)[0]) < 1e-9
@@ -48,9 +51,15 @@ def test_summary_agrees_with_the_samples(sampled):
     np.testing.assert_allclose(s.position_max, result.positions.max(axis=0))
     home = robot.end_effector_placement().rotation
     cosines = [(np.trace(home.T @ T[:3, :3]) - 1) / 2 for T in result.poses]
-    assert s.max_rotation == pytest.approx(np.arccos(np.clip(min(cosines), -1, 1)), abs=1e-6)
+    angles = np.arccos(np.clip(cosines, -1, 1))
+    assert s.max_rotation == pytest.approx(angles.max(), abs=1e-6)
+    rotations = workspace.rotation_angles(result, robot.loop, robot.actuation)
+    np.testing.assert_allclose(rotations, angles, rtol=0, atol=1e-6)
     assert sum(s.rejected.values()) == s.samples - s.kept
-    assert s.rejected == {r: result.reasons.count(r) for r in workspace.REASONS}
+    assert set(s.rejected) == set(StopReason)
+    assert s.rejected == {r: result.reasons.count(r) for r in StopReason}
+    for reason, count in s.rejected.items():
+        assert (f"{reason.value} {count}" in str(s)) == (count > 0)
     box = np.prod(s.position_range)
     assert 0 < s.hull_volume <= box
     assert "convex hull volume" in str(s)
@@ -61,7 +70,9 @@ def test_same_seed_same_result_whatever_the_executor(sampled):
     robot, serial = sampled
     for pool in (ThreadPoolExecutor(2), ProcessPoolExecutor(2)):
         with pool:
-            other = workspace.sample(robot, 96, 0.3, seed=3, executor=pool, progress=False)
+            other = workspace.sample(
+                robot.loop, robot.actuation, 96, 0.3, seed=3, executor=pool, progress=False
+            )
         assert other.reasons == serial.reasons
         np.testing.assert_array_equal(other.configurations, serial.configurations)
 
@@ -69,21 +80,49 @@ def test_same_seed_same_result_whatever_the_executor(sampled):
 def test_limits_and_interference_reasons():
     """Tight limits reject by 'joint limit'; without the interference check none is by it."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
-    limited = workspace.sample(robot, 32, 0.3, limits=(-0.2, 0.2), seed=1, progress=False)
-    assert limited.summary.rejected["joint limit"] > 0
-    assert np.all(np.abs(limited.configurations) <= 0.2)
-    free = workspace.sample(robot, 32, 0.3, seed=1, check_interference=False, progress=False)
-    assert free.summary.rejected["interference"] == 0
-    assert (
-        free.summary.kept >= workspace.sample(robot, 32, 0.3, seed=1, progress=False).summary.kept
+    table = np.tile([-0.2, 0.2], (12, 1))
+    limited = workspace.sample(
+        robot.loop, robot.actuation, 32, 0.3, limits=table, seed=1, progress=False
     )
+    assert limited.summary.rejected[StopReason.JOINT_LIMIT] > 0
+    assert limited.reasons.count(StopReason.JOINT_LIMIT) > 0
+    assert np.all(np.abs(limited.configurations) <= 0.2)
+    assert robot.joint_limits[0, 1] == np.inf  # the robot's own loop model is unchanged
+    free = workspace.sample(
+        robot.loop, robot.actuation, 32, 0.3, seed=1, check_interference=False, progress=False
+    )
+    assert free.summary.rejected[StopReason.INTERFERENCE] == 0
+    checked = workspace.sample(robot.loop, robot.actuation, 32, 0.3, seed=1, progress=False)
+    assert free.summary.kept >= checked.summary.kept
+
+
+def test_facade_takes_limits_in_any_joint_limits_form():
+    """sample_workspace with a (lower, upper) pair gives the outcome of the (n, 2) table."""
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    table = np.tile([-0.2, 0.2], (12, 1))
+    by_table = workspace.sample(
+        robot.loop, robot.actuation, 16, 0.3, limits=table, seed=1, progress=False
+    )
+    by_pair = robot.sample_workspace(16, 0.3, limits=(-0.2, 0.2), seed=1, progress=False)
+    assert by_pair.reasons == by_table.reasons
+    np.testing.assert_allclose(by_pair.configurations, by_table.configurations, atol=1e-12)
+
+
+@pytest.mark.parametrize("limits", [(-0.2, 0.2), np.tile([-0.2, 0.2], (11, 1)), "abc"])
+def test_bad_limit_tables_are_rejected(limits):
+    """Limits that are not an (n, 2) table are an InputError naming them."""
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    with pytest.raises(lkm_pin.InputError, match="limits"):
+        workspace.sample(robot.loop, robot.actuation, 4, 0.1, limits=limits, progress=False)
 
 
 def test_progress_is_reported(sampled):
     """A progress callback sees every chunk, ending at the total."""
     robot, _ = sampled
     seen = []
-    workspace.sample(robot, 70, 0.1, seed=0, progress=lambda done, total: seen.append(done))
+    workspace.sample(
+        robot.loop, robot.actuation, 70, 0.1, seed=0, progress=lambda done, total: seen.append(done)
+    )
     assert seen[-1] == 70 and seen == sorted(seen)
 
 
@@ -92,7 +131,7 @@ def test_bad_sampling_inputs(n, spread):
     """A non-positive count or range is an InputError."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
     with pytest.raises(lkm_pin.InputError):
-        workspace.sample(robot, n, spread)
+        workspace.sample(robot.loop, robot.actuation, n, spread)
 
 
 def test_plot_writes_a_png(sampled, tmp_path):
@@ -100,7 +139,7 @@ def test_plot_writes_a_png(sampled, tmp_path):
     from PIL import Image
 
     robot, result = sampled
-    path = workspace.plot(result, robot, tmp_path / "ws.png")
+    path = workspace.plot(result, robot.loop, robot.actuation, tmp_path / "ws.png")
     width, height = Image.open(path).size
     assert width > 500 and height > 500
 
@@ -108,9 +147,11 @@ def test_plot_writes_a_png(sampled, tmp_path):
 def test_singularity_rejections_are_counted_as_such():
     """Samples stopped by a fold count as singularities, not as failed convergence."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
-    result = workspace.sample(robot, 60, 0.8, seed=5, check_interference=False, progress=False)
-    assert result.summary.rejected["singularity"] > 0
-    assert result.summary.rejected["no convergence"] == 0
+    result = workspace.sample(
+        robot.loop, robot.actuation, 60, 0.8, seed=5, check_interference=False, progress=False
+    )
+    assert result.summary.rejected[StopReason.SINGULARITY] > 0
+    assert result.summary.rejected[StopReason.NO_CONVERGENCE] == 0
 
 
 @pytest.mark.parametrize("spread", [[0.1, 0.2], "abc", [[0.1] * 6]])
@@ -118,10 +159,15 @@ def test_bad_active_range_shapes(spread):
     """An active range of the wrong shape is an InputError."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
     with pytest.raises(lkm_pin.InputError, match="active_range"):
-        workspace.sample(robot, 5, spread)
+        workspace.sample(robot.loop, robot.actuation, 5, spread)
 
 
 def test_numpy_integer_counts_are_accepted():
     """N may be a numpy integer."""
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
-    assert workspace.sample(robot, np.int64(3), 0.05, progress=False).summary.samples == 3
+    assert (
+        workspace.sample(
+            robot.loop, robot.actuation, np.int64(3), 0.05, progress=False
+        ).summary.samples
+        == 3
+    )

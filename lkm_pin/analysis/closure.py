@@ -60,9 +60,15 @@ from ..inputs import (
     check_active_values,
     check_configuration,
     check_count,
+    is_float_vector,
 )
 from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
 from .interference import clearance_of
+
+#: The engine's iteration budget of one solve.
+MAX_ITERATIONS = DEFAULT_SETTINGS.max_iterations
+#: The engine's singular tolerance, against which its certified bound is compared.
+SINGULAR_BOUND = DEFAULT_SETTINGS.singular_tolerance
 
 #: Distinct assembly modes differ by more than this in some joint angle [rad].
 MODE_DISTINCTION = 1e-6
@@ -222,20 +228,29 @@ def solve_closure(
     how many and which first, and carries the (k, n) array in
     ``.configuration`` with NaN rows for those.
     """
+    engine = engine_for(loop, actuation)
+    if q_guess is None and is_float_vector(active_angles, len(actuation.active)):
+        # The common case, straight to the engine (which refuses non-finite input).
+        try:
+            fast = engine.solve(active_angles, None, MAX_ITERATIONS)
+        except ValueError:
+            fast = None
+        if (
+            fast is not None
+            and fast.converged
+            and fast.sigma_bound > SINGULAR_BOUND
+            and not loop.limited
+        ):
+            return fast.angles
     actives = check_active_values(
         active_angles, actuation.name, len(actuation.active), "active_angles", "angles", "rad",
         batch=q_guess is None,
     )
     if actives.ndim == 1:
-        engine = engine_for(loop, actuation)
         guess = None if q_guess is None else check_configuration(q_guess, loop.labels, "q_guess")
-        result = engine.solve(actives, guess, DEFAULT_SETTINGS.max_iterations)
-        if result.converged and not loop.limited and result.sigma_bound > SINGULAR_BOUND:
-            return np.asarray(result.angles)  # the common case: nothing more to check
-        return _result(
-            loop, actuation, engine, result, DEFAULT_SETTINGS.max_iterations, True
-        ).q
-    Q, status = engine_for(loop, actuation).solve_batch(actives, DEFAULT_SETTINGS.max_iterations)
+        result = engine.solve(actives, guess, MAX_ITERATIONS)
+        return _result(loop, actuation, engine, result, MAX_ITERATIONS, True).q
+    Q, status = engine.solve_batch(actives, MAX_ITERATIONS)
     Q = np.asarray(Q)
     failed = np.asarray(status) != 0
     if loop.limited:
@@ -255,8 +270,6 @@ def solve_closure(
     return Q
 
 
-#: The engine's singular tolerance, against which its certified bound is compared.
-SINGULAR_BOUND = DEFAULT_SETTINGS.singular_tolerance
 
 
 def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:

@@ -41,6 +41,7 @@ from ..inputs import (
     check_configurations,
     check_count,
     format_joint_set,
+    is_float_vector,
     nearest_joints,
 )
 from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
@@ -159,6 +160,14 @@ def _rates(
     loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None
 ) -> NDArray[np.float64]:
     engine = engine_for(loop, actuation)
+    if is_float_vector(active_rates, len(actuation.active)) and is_float_vector(q, loop.n):
+        # The common case, straight to the engine (which refuses non-finite input).
+        try:
+            out, sigma, norm = engine.joint_rates(q, active_rates)
+        except ValueError:
+            sigma = norm = math.nan
+        if norm <= CLOSURE_TOLERANCE and sigma > SINGULAR_TOLERANCE:
+            return _finite_rates(out, active_rates)
     rates = check_active_values(
         active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
         batch=True,
@@ -232,6 +241,15 @@ def compute_end_effector_twist(
     rates gives a (k, 6) array of twists (w; v_O).
     """
     engine = engine_for(loop, actuation)
+    if is_float_vector(active_rates, len(actuation.active)) and is_float_vector(q, loop.n):
+        # The common case, straight to the engine (which refuses non-finite input).
+        try:
+            twist, joint, sigma, norm = engine.end_effector_twist(q, active_rates)
+        except ValueError:
+            sigma = norm = math.nan
+        if norm <= CLOSURE_TOLERANCE and sigma > SINGULAR_TOLERANCE:
+            _finite_rates(joint, active_rates)
+            return Twist.from_vector(twist, length_scale=loop.scale)
     rates = check_active_values(
         active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
         batch=True,

@@ -198,7 +198,12 @@ def sample(
     if not (np.isfinite(half).all() and (half > 0).all()):
         raise InputError("active_range", active_range, "positive finite half-widths [rad]")
     if limits is not None:
-        loop = loop.replace(limits=limits)
+        table = as_real_array(limits)
+        if table.shape != (loop.n, 2):
+            raise InputError(
+                "limits", limits, f"None or an ({loop.n}, 2) array of joint limits [rad]"
+            )
+        loop = loop.replace(limits=table)
     urdf = loop.to_urdf(actuation.active)
     rng = np.random.default_rng(seed)
     targets = rng.uniform(-1.0, 1.0, (n, count)) * half

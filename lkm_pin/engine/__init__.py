@@ -56,9 +56,14 @@ new_tracker = _engine.tracker
 DEFAULT_SETTINGS = Settings()
 
 _lock = threading.Lock()
-_engines: weakref.WeakKeyDictionary[LoopModel, dict[tuple[int, ...], Engine]] = (
-    weakref.WeakKeyDictionary()
-)
+#: Engines by (id of the loop model, active set); an entry goes with its loop model.
+_engines: dict[tuple[int, tuple[int, ...]], Engine] = {}
+
+
+def _forget(key: int) -> None:
+    with _lock:
+        for k in [k for k in _engines if k[0] == key]:
+            del _engines[k]
 
 
 def build_engine(
@@ -81,12 +86,16 @@ def build_engine(
 
 def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
     """The cached engine of a loop model and actuation (default settings)."""
-    with _lock:
-        per_loop = _engines.setdefault(loop, {})
-        engine = per_loop.get(actuation.active)
-        if engine is None:
-            engine = per_loop[actuation.active] = build_engine(loop, actuation)
-        return engine
+    key = (id(loop), actuation.active)
+    engine = _engines.get(key)
+    if engine is None:
+        with _lock:
+            engine = _engines.get(key)
+            if engine is None:
+                if not any(k[0] == key[0] for k in _engines):
+                    weakref.finalize(loop, _forget, key[0])
+                engine = _engines[key] = build_engine(loop, actuation)
+    return engine
 
 
 __all__ = [

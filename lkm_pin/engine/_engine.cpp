@@ -252,9 +252,12 @@ class Engine {
   // acceleration errors and four action matrices, which a position solve does
   // not use and which cost more than half of an evaluation (1.0 of 1.8 us,
   // measured by primitive_times). The tests compare this error with calc's.
+  // The joint Jacobians are computed in the same pass as the kinematics
+  // (computeJointJacobians with q), which costs little more than the
+  // kinematics alone and saves a second pass wherever a Jacobian follows.
   void evaluate(const VecX& angles) {
     to_pinocchio(angles, q_pin_);
-    pinocchio::forwardKinematics(model_, data_, q_pin_);
+    pinocchio::computeJointJacobians(model_, data_, q_pin_);
     weld_data_.oMc1 = weld_.joint1_id > 0 ? SE3(data_.oMi[weld_.joint1_id] * weld_.joint1_placement)
                                           : weld_.joint1_placement;
     weld_data_.oMc2 = weld_.joint2_id > 0 ? SE3(data_.oMi[weld_.joint2_id] * weld_.joint2_placement)
@@ -288,9 +291,8 @@ class Engine {
     return jlog.lazyProduct(columns6(jc_, passive_));
   }
 
-  // J_c in loop columns after evaluate (joint Jacobians computed here).
+  // J_c in loop columns after evaluate.
   const Mat6x& constraint_jacobian() {
-    pinocchio::computeJointJacobians(model_, data_);
     pin_jc_.setZero(6, model_.nv);
     weld_.jacobian(model_, data_, weld_data_, pin_jc_);
     for (int i = 0; i < n(); ++i) jc_.col(i) = pin_jc_.col(idx_v_[i]);
@@ -434,7 +436,8 @@ class Engine {
   // Many solves from home: (k, n) angles (NaN rows where no closed
   // configuration with a regular J_p was found) and the status of each.
   bp::tuple solve_batch(const RowMatX& A, int max_iterations) {
-    if (A.cols() != int(active_.size())) throw std::invalid_argument("(k, n - 6) actives needed");
+    if (A.cols() != int(active_.size()) || !A.allFinite())
+      throw std::invalid_argument("(k, n - 6) finite actives needed");
     const Eigen::Index k = A.rows();
     RowMatX out(k, n());
     Eigen::VectorXi status(k);
@@ -516,15 +519,15 @@ class Engine {
       t0 = clock();
       for (int i = 0; i < count; ++i) weld_.calc(model_, data_, weld_data_);
       t1 = clock();
-      times.emplace_back("constraint calc", per(t0, t1));
+      times.emplace_back("FrameAnchorConstraintModel::calc", per(t0, t1));
       t0 = clock();
-      for (int i = 0; i < count; ++i) pinocchio::computeJointJacobians(model_, data_);
+      for (int i = 0; i < count; ++i) pinocchio::computeJointJacobians(model_, data_, q_pin_);
       t1 = clock();
-      times.emplace_back("computeJointJacobians", per(t0, t1));
+      times.emplace_back("computeJointJacobians (with the kinematics)", per(t0, t1));
       t0 = clock();
       for (int i = 0; i < count; ++i) weld_.jacobian(model_, data_, weld_data_, pin_jc_);
       t1 = clock();
-      times.emplace_back("constraint jacobian", per(t0, t1));
+      times.emplace_back("FrameAnchorConstraintModel::jacobian", per(t0, t1));
       Mat6 jlog;
       t0 = clock();
       for (int i = 0; i < count; ++i) pinocchio::Jlog6(weld_data_.c1Mc2.inverse(), jlog);
@@ -540,7 +543,7 @@ class Engine {
       t0 = clock();
       for (int i = 0; i < count; ++i) evaluate(a);
       t1 = clock();
-      times.emplace_back("evaluate", per(t0, t1));
+      times.emplace_back("evaluate (configuration, kinematics, Jacobians, log6)", per(t0, t1));
       t0 = clock();
       for (int i = 0; i < count; ++i) x += passive_derivative().col(0);
       t1 = clock();
@@ -558,18 +561,22 @@ class Engine {
     explicit Lock(Engine& e) : released(), guard(e.mutex_) {}
   };
 
+  // Every input is checked here (size and finiteness): the Python layer passes
+  // arrays of the right type straight through and words the error itself.
   const VecX& check(const VecX& angles) const {
-    if (angles.size() != n()) throw std::invalid_argument("a configuration of n angles is needed");
+    if (angles.size() != n() || !angles.allFinite())
+      throw std::invalid_argument("a configuration of n finite angles is needed");
     return angles;
   }
   const VecX& check_active(const VecX& values) const {
-    if (values.size() != int(active_.size()))
-      throw std::invalid_argument("one value per active joint is needed");
+    if (values.size() != int(active_.size()) || !values.allFinite())
+      throw std::invalid_argument("one finite value per active joint is needed");
     return values;
   }
   void check_batch(const RowMatX& Q, const RowMatX& R) const {
-    if (Q.cols() != n() || R.cols() != int(active_.size()) || Q.rows() != R.rows())
-      throw std::invalid_argument("(k, n) configurations and (k, n - 6) rates are needed");
+    if (Q.cols() != n() || R.cols() != int(active_.size()) || Q.rows() != R.rows() ||
+        !Q.allFinite() || !R.allFinite())
+      throw std::invalid_argument("(k, n) configurations and (k, n - 6) finite rates are needed");
   }
 
   void to_pinocchio(const VecX& angles, VecX& q) const {
@@ -630,7 +637,7 @@ class Engine {
 
   // The end-effector twist (w; v_O) for joint rates, kinematics evaluated.
   Vec6 twist_here(const VecX& rates) {
-    // loop_jacobian_here() computed the joint Jacobians at this configuration.
+    // evaluate() computed the joint Jacobians at this configuration.
     pin_jee_.setZero(6, model_.nv);
     pinocchio::getFrameJacobian(model_, data_, ee_frame_, pinocchio::WORLD, pin_jee_);
     Vec6 motion = Vec6::Zero();
@@ -990,7 +997,8 @@ struct TrackerHandle {
   std::unique_ptr<Tracker> tracker;
   double start_sigma = 0.0;
   TrackResult run(const RowMatX& path, int first, int last) {
-    if (path.cols() != engine->n() - 6) throw std::invalid_argument("(T, n - 6) path needed");
+    if (path.cols() != engine->n() - 6 || !path.allFinite())
+      throw std::invalid_argument("(T, n - 6) finite path needed");
     if (first < 0 || last > path.rows() || first > last) throw std::out_of_range("rows");
     Engine::Lock lock(*engine);
     return tracker->run(path, first, last);

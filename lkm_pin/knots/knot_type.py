@@ -28,12 +28,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import LKMError
-from .lattice import LatticeKnot
+
+if TYPE_CHECKING:  # identify takes a LatticeKnot, which calls it back in knot_type()
+    from .lattice import LatticeKnot
 
 #: Crossings closer than this (fraction of a stick) to a stick end, or two
 #: crossings closer than this along one stick, make a projection non-generic.

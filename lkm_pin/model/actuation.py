@@ -63,12 +63,12 @@ class Actuation:
         columns.setflags(write=False)
         return columns
 
-    @property
+    @cached_property
     def name(self) -> str:
         """The active set as a string of labels, e.g. "ABCJKL"."""
         return format_joint_set(self.labels, self.active)
 
-    @property
+    @cached_property
     def passive_name(self) -> str:
         """The passive set as a string of labels, e.g. "DEFGHI"."""
         return format_joint_set(self.labels, self.passive)

@@ -26,6 +26,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import coal
 import numpy as np
@@ -126,7 +127,7 @@ class LoopModel:
         """The longest stick [length], the unit of the normalised errors and Jacobians."""
         return self.knot.scale
 
-    @property
+    @cached_property
     def limited(self) -> bool:
         """Whether any joint has finite limits."""
         return bool(np.isfinite(self.limits).any())
@@ -188,7 +189,12 @@ class LoopModel:
         density: float,
         active: Sequence[int] = (),
     ) -> LoopModel:
-        """Emit the knot's URDF (:func:`~lkm_pin.model.urdf.build_urdf`) and parse it."""
+        """Emit the knot's URDF (:func:`~lkm_pin.model.urdf.build_urdf`) and parse it.
+
+        Raises:
+            InputError: If the radius and density give infinite or zero masses or inertias.
+        """
+        _check_inertia(link_radius, density, knot.scale)
         text = build_urdf(
             knot,
             cut=cut,
@@ -238,7 +244,12 @@ class LoopModel:
         """
         changes: dict[str, object] = {}
         if limits is not None:
-            table = np.array(limits, dtype=float)
+            try:
+                table = np.array(limits, dtype=float)
+            except (TypeError, ValueError):
+                table = np.full(0, np.nan)
+            if table.shape != (self.n, 2):
+                raise InputError("limits", limits, f"an ({self.n}, 2) array of joint limits [rad]")
             for i in range(self.n):
                 check_bounds(table[i], f"joint {self.labels[i]}'s limits")
             changes["limits"] = _read_only(table)

@@ -1,0 +1,83 @@
+"""A short, readable reference of the closure solve and of path tracking, for the tests.
+
+It uses Pinocchio's Python API and numpy only, on Pinocchio data of its own:
+the residual is the weld's constraint position error from
+``FrameAnchorConstraintModel.calc`` (Pinocchio's own), its derivative
+``Jlog6(c1Mc2^-1) J_c`` with J_c from ``pin.getConstraintJacobian``, and the
+step a plain damped Newton step (halved until the error shrinks). Tracking is
+that Newton solve from the previous row, on paths fine enough to stay on one
+branch. It is slow and has none of the engine's safeguards; the tests compare
+the engine with it on well-conditioned cases, within stated tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+import lkm_pin
+
+#: Convergence of the reference Newton solve (normalised error).
+ORACLE_TOLERANCE = 1e-12
+
+
+class Oracle:
+    """The closure residual and its Newton solve for one manipulator."""
+
+    def __init__(self, robot: lkm_pin.KnotManipulator) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self.weld = robot.weld
+        self.weld_data = self.weld.createData()
+        self.columns = np.asarray(robot.loop.idx_v)  # Pinocchio velocity index per loop joint
+        self.scale = robot.knot.scale
+
+    def residual(self, q: np.ndarray) -> np.ndarray:
+        """The weld's position error at loop angles q, (linear; angular)."""
+        q_pin = self.robot.to_pinocchio(q)
+        pin.computeJointJacobians(self.model, self.data, q_pin)
+        self.weld.calc(self.model, self.data, self.weld_data)
+        return np.array(self.weld_data.constraint_position_error)
+
+    def normalised(self, error: np.ndarray) -> float:
+        """|linear| / L + |angular| of an error (linear; angular)."""
+        return float(np.linalg.norm(error[:3]) / self.scale + np.linalg.norm(error[3:]))
+
+    def derivative(self, q: np.ndarray) -> np.ndarray:
+        """d e / d q at q (6 x n, loop columns)."""
+        self.residual(q)
+        jc = pin.getConstraintJacobian(self.model, self.data, self.weld, self.weld_data)
+        return pin.Jlog6(self.weld_data.c1Mc2.inverse()) @ jc[:, self.columns]
+
+    def solve(self, active: np.ndarray, guess: np.ndarray, iterations: int = 100) -> np.ndarray:
+        """Loop angles closing the loop with these actives, by damped Newton from guess."""
+        q = np.array(guess, dtype=float)
+        q[self.robot.active_columns] = active
+        passive = self.robot.passive_columns
+        error = self.residual(q)
+        for _ in range(iterations):
+            if self.normalised(error) <= ORACLE_TOLERANCE:
+                return q
+            step = np.linalg.solve(self.derivative(q)[:, passive], -error)
+            alpha = 1.0
+            while alpha > 1e-6:
+                trial = q.copy()
+                trial[passive] += alpha * step
+                trial_error = self.residual(trial)
+                if self.normalised(trial_error) < self.normalised(error):
+                    q, error = trial, trial_error
+                    break
+                alpha /= 2
+            else:
+                break
+        raise RuntimeError(f"the reference solve did not converge ({self.normalised(error):.3g})")
+
+    def track(self, path: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
+        """Each row solved from the previous row's solution."""
+        q = np.zeros(self.robot.n) if q_start is None else np.array(q_start, dtype=float)
+        out = [q]
+        for row in path[1:]:
+            q = self.solve(row, q)
+            out.append(q)
+        return np.array(out)
