@@ -70,8 +70,13 @@ class Twist:
     @classmethod
     def from_vector(cls, twist: ArrayLike, length_scale: float = 1.0) -> Twist:
         """From a 6-vector in the paper's order (omega; v_O)."""
-        x = np.asarray(twist, dtype=float).reshape(6)
-        return cls(x[:3], x[3:], length_scale)
+        x = np.array(twist, dtype=float).reshape(6)  # a copy, made read-only
+        x.setflags(write=False)
+        out = object.__new__(cls)
+        object.__setattr__(out, "angular", x[:3])
+        object.__setattr__(out, "linear", x[3:])
+        object.__setattr__(out, "length_scale", length_scale)
+        return out
 
     @classmethod
     def from_motion(cls, motion: pin.Motion, length_scale: float = 1.0) -> Twist:

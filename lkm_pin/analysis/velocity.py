@@ -156,44 +156,77 @@ def _singular(loop: LoopModel, actuation: Actuation, q: NDArray[np.float64], sig
     raise SingularActiveSetError(actuation.name, float(sigma), admissible)
 
 
-def _rates(
-    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None
+#: Home, for the engine's fast path when no configuration is given.
+_HOME: dict[int, NDArray[np.float64]] = {}
+
+
+def _home(n: int) -> NDArray[np.float64]:
+    home = _HOME.get(n)
+    if home is None:
+        home = _HOME[n] = np.zeros(n)
+        home.setflags(write=False)
+    return home
+
+
+def _velocity(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_rates: ArrayLike,
+    q: ArrayLike | None,
+    twist: bool,
 ) -> NDArray[np.float64]:
+    """Joint rates (or end-effector twists) from the engine, with every check it reports.
+
+    Arrays of the right type go straight to the engine, which checks sizes and
+    finiteness and returns a status per configuration (0 fine, 1 not closed,
+    2 J_p singular, 3 a result not finite); anything else, and any non-zero
+    status, is checked here and raised with the package's errors.
+    """
     engine = engine_for(loop, actuation)
-    if is_float_vector(active_rates, len(actuation.active)) and is_float_vector(q, loop.n):
-        # The common case, straight to the engine (which refuses non-finite input).
-        try:
-            out, sigma, norm = engine.joint_rates(q, active_rates)
-        except ValueError:
-            sigma = norm = math.nan
-        if norm <= CLOSURE_TOLERANCE and sigma > SINGULAR_TOLERANCE:
-            return _finite_rates(out, active_rates)
+    single = engine.end_effector_twist if twist else engine.joint_rates
+    count = len(actuation.active)
+    if is_float_vector(active_rates, count):
+        angles = _home(loop.n) if q is None else q
+        if is_float_vector(angles, loop.n):
+            try:
+                out, status, _, _ = single(angles, active_rates)
+            except ValueError:  # not finite: the checks below say so
+                status = -1
+            if status == 0:
+                return out
     rates = check_active_values(
-        active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
-        batch=True,
+        active_rates, actuation.name, count, "active_rates", "rates", "rad/s", batch=True
     )
     if rates.ndim == 2:
         Q = _batch_configurations(loop, q, len(rates))
-        out, sigma, norm = engine.joint_rates_batch(Q, rates)
-        for t in range(len(rates)):
-            _closed(norm[t])
-            if not sigma[t] > SINGULAR_TOLERANCE:
-                _singular(loop, actuation, Q[t], sigma[t])
-        return _finite_rates(out, active_rates)
+        batch = engine.end_effector_twist_batch if twist else engine.joint_rates_batch
+        out, status, sigma, norm = batch(Q, rates)
+        for t in np.flatnonzero(status):
+            _raise(loop, actuation, Q[t], int(status[t]), sigma[t], norm[t], active_rates)
+        return out
     angles = check_configuration(q, loop.labels)
-    out, sigma, norm = engine.joint_rates(angles, rates)
-    _closed(norm)
-    if not sigma > SINGULAR_TOLERANCE:
-        _singular(loop, actuation, angles, sigma)
-    return _finite_rates(out, active_rates)
+    out, status, sigma, norm = single(angles, rates)
+    if status:
+        _raise(loop, actuation, angles, status, sigma, norm, active_rates)
+    return out
 
 
-def _finite_rates(rates: NDArray[np.float64], given: ArrayLike) -> NDArray[np.float64]:
-    if not np.isfinite(rates).all():
-        raise InputError(
-            "active_rates", given, "rates small enough that the passive rates stay finite"
-        )
-    return rates
+def _raise(
+    loop: LoopModel,
+    actuation: Actuation,
+    q: NDArray[np.float64],
+    status: int,
+    sigma: float,
+    norm: float,
+    given: ArrayLike,
+) -> None:
+    if status == 1:
+        raise NotClosedError(float(norm), CLOSURE_TOLERANCE)
+    if status == 2:
+        _singular(loop, actuation, q, sigma)
+    raise InputError(
+        "active_rates", given, "rates small enough that the passive rates stay finite"
+    )
 
 
 def _batch_configurations(loop: LoopModel, q: ArrayLike | None, k: int) -> NDArray[np.float64]:
@@ -219,14 +252,16 @@ def compute_joint_rates(
         NotClosedError: If q does not close the loop.
         SingularActiveSetError: If J_p is singular at q.
     """
-    return _rates(loop, actuation, active_rates, q)
+    return _velocity(loop, actuation, active_rates, q, twist=False)
 
 
 def compute_passive_rates(
     loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Passive joint rates -J_p^{-1} J_a theta_a (Eq. 10), ascending loop order [rad/s]."""
-    return _rates(loop, actuation, active_rates, q)[..., actuation.passive_columns]
+    return _velocity(loop, actuation, active_rates, q, twist=False)[
+        ..., actuation.passive_columns
+    ]
 
 
 def compute_end_effector_twist(
@@ -240,35 +275,10 @@ def compute_end_effector_twist(
     joint rates of :func:`compute_joint_rates`. A batch of (k, n - 6) active
     rates gives a (k, 6) array of twists (w; v_O).
     """
-    engine = engine_for(loop, actuation)
-    if is_float_vector(active_rates, len(actuation.active)) and is_float_vector(q, loop.n):
-        # The common case, straight to the engine (which refuses non-finite input).
-        try:
-            twist, joint, sigma, norm = engine.end_effector_twist(q, active_rates)
-        except ValueError:
-            sigma = norm = math.nan
-        if norm <= CLOSURE_TOLERANCE and sigma > SINGULAR_TOLERANCE:
-            _finite_rates(joint, active_rates)
-            return Twist.from_vector(twist, length_scale=loop.scale)
-    rates = check_active_values(
-        active_rates, actuation.name, len(actuation.active), "active_rates", "rates", "rad/s",
-        batch=True,
-    )
-    if rates.ndim == 2:
-        Q = _batch_configurations(loop, q, len(rates))
-        twists, sigma, norm = engine.end_effector_twist_batch(Q, rates)
-        for t in range(len(rates)):
-            _closed(norm[t])
-            if not sigma[t] > SINGULAR_TOLERANCE:
-                _singular(loop, actuation, Q[t], sigma[t])
-        return _finite_rates(twists, active_rates)
-    angles = check_configuration(q, loop.labels)
-    twist, joint, sigma, norm = engine.end_effector_twist(angles, rates)
-    _closed(norm)
-    if not sigma > SINGULAR_TOLERANCE:
-        _singular(loop, actuation, angles, sigma)
-    _finite_rates(joint, active_rates)
-    return Twist.from_vector(twist, length_scale=loop.scale)
+    out = _velocity(loop, actuation, active_rates, q, twist=True)
+    if out.ndim == 2:
+        return out
+    return Twist.from_vector(out, length_scale=loop.scale)
 
 
 def compute_mobility(

@@ -26,7 +26,7 @@ import weakref
 
 import pinocchio  # loads Pinocchio's libraries and Python converters before the extension
 
-from ..model import Actuation, LoopModel
+from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
 
 try:
     from . import _engine
@@ -52,8 +52,9 @@ TrackResult = _engine.TrackResult
 Tracker = _engine.Tracker
 new_tracker = _engine.tracker
 
-#: The defaults, read from the engine.
+#: The defaults, read from the engine; the closure tolerance is the model's.
 DEFAULT_SETTINGS = Settings()
+DEFAULT_SETTINGS.closure_tolerance = CLOSURE_TOLERANCE
 
 _lock = threading.Lock()
 #: Engines by (id of the loop model, active set); an entry goes with its loop model.

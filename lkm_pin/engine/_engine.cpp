@@ -72,6 +72,9 @@ struct Settings {
   double min_step = 1.0 / 1024.0;  // smallest step fraction tried before stagnation
   // sigma_min / sigma_max of the normalised J_p at or below this counts as singular.
   double singular_tolerance = 1e-9;
+  // The velocity analysis needs |angular error| + |linear error| / L at most this
+  // (lkm_pin.engine sets it from lkm_pin.model.CLOSURE_TOLERANCE).
+  double closure_tolerance = 1e-8;
   // Tracking.
   int corrector_iterations = 8;     // Newton budget of one corrector
   int chord_iterations = 4;         // chord iterations tried first,
@@ -355,42 +358,57 @@ class Engine {
     return derivative();
   }
 
-  // All joint rates from the active ones (Eq. 10); also sigma_min / sigma_max
-  // of the normalised J_p and the normalised closure error. NaN rates if J_p
-  // is singular.
+  // Velocity results carry a status: 0 fine, 1 the configuration is not
+  // closed (normalised error above closure_tolerance), 2 J_p is singular
+  // (sigma_min / sigma_max at most singular_tolerance), 3 a result is not
+  // finite (rates too large); with sigma and the normalised closure error.
+  int status_of(double norm, double sigma, const VecX& values) const {
+    if (!(norm <= s_.closure_tolerance)) return 1;
+    if (!(sigma > s_.singular_tolerance)) return 2;
+    if (!values.allFinite()) return 3;
+    return 0;
+  }
+
+  // (all joint rates from the active ones (Eq. 10), status, sigma, closure norm).
   bp::tuple joint_rates(const VecX& angles, const VecX& active_rates) {
     VecX rates(n());
     double sigma, norm;
+    int status;
     {
       Lock lock(*this);
       evaluate(check(angles));
       norm = normalised_error_here();
       sigma = rates_here(check_active(active_rates), rates);
+      status = status_of(norm, sigma, rates);
     }
-    return bp::make_tuple(rates, sigma, norm);
+    return bp::make_tuple(rates, status, sigma, norm);
   }
 
-  // (twist (w; v_O) of the end-effector link, joint rates, sigma, closure norm).
+  // (twist (w; v_O) of the end-effector link, status, sigma, closure norm).
   bp::tuple end_effector_twist(const VecX& angles, const VecX& active_rates) {
     VecX rates(n());
     Vec6 twist;
     double sigma, norm;
+    int status;
     {
       Lock lock(*this);
       evaluate(check(angles));
       norm = normalised_error_here();
       sigma = rates_here(check_active(active_rates), rates);
       twist = twist_here(rates);
+      status = status_of(norm, sigma, rates);
+      if (status == 0 && !twist.allFinite()) status = 3;
     }
-    return bp::make_tuple(twist, rates, sigma, norm);
+    return bp::make_tuple(twist, status, sigma, norm);
   }
 
-  // Batches: (k, n) configurations and (k, n - 6) active rates.
+  // Batches: (k, n) configurations and (k, n - 6) active rates; per row as above.
   bp::tuple joint_rates_batch(const RowMatX& Q, const RowMatX& R) {
     check_batch(Q, R);
     const Eigen::Index k = Q.rows();
     RowMatX rates(k, n());
     VecX sigma(k), norm(k);
+    Eigen::VectorXi status(k);
     {
       Lock lock(*this);
       VecX row(n());
@@ -398,10 +416,11 @@ class Engine {
         evaluate(Q.row(t).transpose());
         norm[t] = normalised_error_here();
         sigma[t] = rates_here(R.row(t).transpose(), row);
+        status[t] = status_of(norm[t], sigma[t], row);
         rates.row(t) = row.transpose();
       }
     }
-    return bp::make_tuple(rates, sigma, norm);
+    return bp::make_tuple(rates, status, sigma, norm);
   }
 
   bp::tuple end_effector_twist_batch(const RowMatX& Q, const RowMatX& R) {
@@ -409,6 +428,7 @@ class Engine {
     const Eigen::Index k = Q.rows();
     RowMatX twists(k, 6);
     VecX sigma(k), norm(k);
+    Eigen::VectorXi status(k);
     {
       Lock lock(*this);
       VecX row(n());
@@ -416,10 +436,13 @@ class Engine {
         evaluate(Q.row(t).transpose());
         norm[t] = normalised_error_here();
         sigma[t] = rates_here(R.row(t).transpose(), row);
-        twists.row(t) = twist_here(row).transpose();
+        const Vec6 twist = twist_here(row);
+        status[t] = status_of(norm[t], sigma[t], row);
+        if (status[t] == 0 && !twist.allFinite()) status[t] = 3;
+        twists.row(t) = twist.transpose();
       }
     }
-    return bp::make_tuple(twists, sigma, norm);
+    return bp::make_tuple(twists, status, sigma, norm);
   }
 
   // Damped Newton from a guess (its active angles replaced), or from home
@@ -1051,7 +1074,7 @@ BOOST_PYTHON_MODULE(_engine) {
 
   bp::class_<Settings>("Settings", "Every constant of the closure solve and the tracker.")
       FIELD(tolerance) FIELD(rounding_floor) FIELD(max_iterations) FIELD(armijo) FIELD(min_step)
-      FIELD(singular_tolerance) FIELD(corrector_iterations) FIELD(chord_iterations)
+      FIELD(singular_tolerance) FIELD(closure_tolerance) FIELD(corrector_iterations) FIELD(chord_iterations)
       FIELD(chord_contraction) FIELD(max_joint_step) FIELD(reach_safety) FIELD(remeasure_turn)
       FIELD(predicted_share) FIELD(clearance_margin) FIELD(max_halvings)
       FIELD(track_singular_tolerance) FIELD(near_singular) FIELD(correction_ratio)
