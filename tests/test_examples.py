@@ -40,15 +40,6 @@ def _readme_blocks() -> list[tuple[str, str]]:
 
 README_BLOCKS = _readme_blocks()
 
-#: README blocks that still call removed APIs: pending a README update (not a test change).
-README_PENDING = {
-    "Finite motion": "pending package fix: README 'Finite motion' block uses the removed "
-    "lkm_pin.closure.demo_path(robot, ...) and lkm_pin.admissible_active_sets(robot) "
-    "(now robot.demo_path(rows), robot.admissible_active_sets())",
-    "Seeing it: Meshcat": "pending package fix: README Meshcat block uses the removed "
-    "lkm_pin.closure.demo_path(robot, 100) (now robot.demo_path(100))",
-}
-
 
 def test_readme_has_python_examples():
     """The README has python blocks for the example test to run."""
@@ -56,23 +47,7 @@ def test_readme_has_python_examples():
 
 
 @pytest.mark.parametrize(
-    "code",
-    [
-        pytest.param(
-            code,
-            id=heading,
-            marks=[
-                pytest.mark.xfail(
-                    raises=(ImportError, AttributeError),
-                    strict=True,
-                    reason=README_PENDING[heading],
-                )
-            ]
-            if heading in README_PENDING
-            else [],
-        )
-        for heading, code in README_BLOCKS
-    ],
+    "code", [pytest.param(code, id=heading) for heading, code in README_BLOCKS]
 )
 def test_readme_python_example_runs(code, tmp_path, monkeypatch):
     """Each python block of the README runs, and the assertions in it hold."""

@@ -724,6 +724,43 @@ class Engine {
     return r;
   }
 
+  // The passive angles predicted from home to second order,
+  //   q_p(a) = T a + 1/2 sum_k a_k (dT/da_k) a,
+  // T the home tangent (Eq. 10) and dT/da_k its derivative, by central
+  // differences of the tangent at the closed configurations of the actives
+  // +-h e_k (solved once, on first use, from the first-order prediction).
+  // The start error is then third order in a: one Newton iteration fewer
+  // within +-0.2 rad.
+  Vec6 prediction(const VecX& a) {
+    if (!curvature_known_) {
+      curvature_known_ = true;
+      const double h = 1e-4;
+      std::vector<Mat6x> slopes;
+      for (std::size_t k = 0; k < active_.size(); ++k) {
+        Mat6x sides[2];
+        for (int side = 0; side < 2; ++side) {
+          VecX angles = VecX::Zero(n());
+          angles[active_[k]] = side ? -h : h;
+          const Vec6 first = tangent_.col(k) * angles[active_[k]];
+          for (int j = 0; j < 6; ++j) angles[passive_[j]] = first[j];
+          bool stagnated = false;
+          newton(angles, s_.max_iterations, false, stagnated);
+          if (!converged()) return tangent_ * a;  // no curvature: first order only
+          derivative();
+          Eigen::FullPivLU<Mat6> lu(columns6(de_, passive_));
+          if (!lu.isInvertible()) return tangent_ * a;
+          sides[side] = -lu.solve(columns(de_, active_));
+        }
+        slopes.push_back((sides[0] - sides[1]) / (2.0 * h));
+      }
+      curvature_ = slopes;
+    }
+    Vec6 predicted = tangent_ * a;
+    for (std::size_t k = 0; k < curvature_.size(); ++k)
+      predicted.noalias() += 0.5 * a[k] * (curvature_[k] * a);
+    return predicted;
+  }
+
   SolveResult solve_from_home(const VecX& a, int max_iterations) {
     VecX angles(n());
     int total = 0;
@@ -736,7 +773,7 @@ class Engine {
         // angle must not make a huge passive start.
         VecX wrapped(a.size());
         for (Eigen::Index k = 0; k < a.size(); ++k) wrapped[k] = wrap(a[k]);
-        const Vec6 predicted = tangent_ * wrapped;
+        const Vec6 predicted = prediction(wrapped);
         for (int k = 0; k < 6; ++k) angles[passive_[k]] = predicted[k];
       }
       total += newton(angles, max_iterations - total, false, stagnated);
@@ -795,6 +832,8 @@ class Engine {
   double raw_tolerance_ = 0.0, raw_ = 0.0, merit_ = 0.0;
   VecX q_pin_, measure_q_;
   Mat6x jc_, de_, loop_, jee_, tangent_;
+  std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
+  bool curvature_known_ = false;
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
   std::mutex mutex_;
 };
