@@ -58,7 +58,7 @@ def unit_calls(robot: lkm_pin.KnotManipulator):  # type: ignore[no-untyped-def]
 
 
 def scipy_solver(robot: lkm_pin.KnotManipulator):  # type: ignore[no-untyped-def]
-    """scipy least_squares on the weld's error as a function of the passive angles."""
+    """Scipy least_squares on the weld's error as a function of the passive angles."""
     from scipy.optimize import least_squares
 
     model, data = robot.model, robot.model.createData()
@@ -143,7 +143,7 @@ def main() -> None:
             record(name, t, u)
         batch_solve = median_time(lambda: robot.solve_closure(A), 3) / k
         batch_rates = median_time(lambda: robot.joint_rates(R, Q), 5) / k
-        batch_twist = median_time(lambda: robot.end_effector_twist(R, Q), 5) / k
+        batch_twist = median_time(lambda: robot.end_effector_twists(R, Q), 5) / k
         record("solve_closure batch k = 1000, per item", batch_solve, u)
         record("joint_rates batch k = 1000, per item", batch_rates, u)
         record("end_effector_twist batch k = 1000, per item", batch_twist, u)
@@ -154,7 +154,9 @@ def main() -> None:
         rows.setdefault("single end_effector_twist / batch item", []).append(
             single["end_effector_twist"] / batch_twist
         )
-        record("track 1000 rows, interference checked", median_time(lambda: robot.track(path), 5), u)
+        record(
+            "track 1000 rows, interference checked", median_time(lambda: robot.track(path), 5), u
+        )
         record(
             "track 1000 rows, no interference",
             median_time(lambda: robot.track(path, check_interference=False), 5),
@@ -194,9 +196,10 @@ def main() -> None:
     )
     engine = eng.engine_for(robot.loop, robot.actuation)
     primitives = engine.primitive_times(np.full(robot.n, 0.1), 100000)
-    print("engine primitives (C++, per call): " + ", ".join(
-        f"{name} {seconds * 1e9:.0f} ns" for name, seconds in primitives.items()
-    ))
+    print(
+        "engine primitives (C++, per call): "
+        + ", ".join(f"{name} {seconds * 1e9:.0f} ns" for name, seconds in primitives.items())
+    )
 
 
 if __name__ == "__main__":

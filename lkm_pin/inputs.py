@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
+from typing import TypeGuard
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -172,7 +173,7 @@ def nearest_joints(n: int, fixed_link: int) -> tuple[int, ...]:
     return tuple(sorted(forward + backward))
 
 
-def is_float_vector(value: object, size: int) -> bool:
+def is_float_vector(value: object, size: int) -> TypeGuard[NDArray[np.float64]]:
     """Whether value is already a float64 array of this shape (the engine checks the rest)."""
     return type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (size,)
 

@@ -413,14 +413,15 @@ class KnotManipulator:
         """All n joint rates in loop order [rad/s] (a (k, n) batch for (k, n - 6) rates)."""
         return velocity.compute_joint_rates(self.loop, self.actuation, active_rates, q)
 
-    def end_effector_twist(
-        self, active_rates: ArrayLike, q: ArrayLike | None = None
-    ) -> Twist | NDArray[np.float64]:
-        """Twist of the end-effector link relative to the fixed link (Eq. 15).
-
-        A (k, n - 6) batch of rates gives a (k, 6) array of twists (w; v_O).
-        """
+    def end_effector_twist(self, active_rates: ArrayLike, q: ArrayLike | None = None) -> Twist:
+        """Twist of the end-effector link relative to the fixed link (Eq. 15)."""
         return velocity.compute_end_effector_twist(self.loop, self.actuation, active_rates, q)
+
+    def end_effector_twists(
+        self, active_rates: ArrayLike, q: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """(k, 6) twists (w; v_O) for (k, n - 6) active rates at (k, n) configurations."""
+        return velocity.compute_end_effector_twists(self.loop, self.actuation, active_rates, q)
 
     def mobility(self, q: ArrayLike | None = None) -> Mobility:
         """(grubler, instantaneous) mobility."""

@@ -45,7 +45,7 @@ class Oracle:
         return float(np.linalg.norm(error[:3]) / self.scale + np.linalg.norm(error[3:]))
 
     def derivative(self, q: np.ndarray) -> np.ndarray:
-        """d e / d q at q (6 x n, loop columns)."""
+        """D e / d q at q (6 x n, loop columns)."""
         self.residual(q)
         jc = pin.getConstraintJacobian(self.model, self.data, self.weld, self.weld_data)
         return pin.Jlog6(self.weld_data.c1Mc2.inverse()) @ jc[:, self.columns]

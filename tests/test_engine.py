@@ -10,13 +10,13 @@ import threading
 import numpy as np
 import pinocchio as pin
 import pytest
-from oracle import Oracle
-from reference import stick_distances
 
 import lkm_pin
 from lkm_pin import engine as eng
 from lkm_pin.analysis import closure
 from lkm_pin.knots import catalog
+from oracle import Oracle
+from reference import stick_distances
 
 #: Agreement of the engine's solutions with the reference Newton solve [rad]
 #: (both converge to 1e-10 or better on the same well-conditioned branch).
@@ -95,7 +95,7 @@ def test_track_agrees_with_the_reference_tracker(robot, oracle):
 
 @pytest.mark.parametrize("turns", [1, -3, 1000, 10**6])
 def test_wrapped_active_angles_give_the_same_pose(robot, oracle, turns):
-    """Actives moved by whole turns close to the same pose, the error checked on what is returned."""
+    """Actives moved by whole turns close to the same pose (error checked on the result)."""
     active = np.array([0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
     base = robot.solve_closure(active)
     q = robot.solve_closure(active + 2 * math.pi * turns)
@@ -143,7 +143,7 @@ def test_batched_rates_and_twists_match_single_calls(robot, rng):
     Q = robot.track(robot.demo_path(30))
     R = rng.normal(size=(30, 6))
     rates = robot.joint_rates(R, Q)
-    twists = robot.end_effector_twist(R, Q)
+    twists = robot.end_effector_twists(R, Q)
     for t in range(30):
         assert np.allclose(rates[t], robot.joint_rates(R[t], Q[t]), rtol=1e-12, atol=1e-12)
         assert np.allclose(twists[t], robot.end_effector_twist(R[t], Q[t]).vector, atol=1e-9)
@@ -264,4 +264,4 @@ def test_engine_refuses_malformed_input_with_value_errors(robot):
         engine.joint_rates(np.zeros(12), np.zeros(4))
     with pytest.raises(ValueError):
         engine.solve_batch(np.zeros((3, 5)), 60)
-    assert pin.__version__ == eng._engine.PINOCCHIO_VERSION
+    assert pin.__version__ == eng.BUILT_AGAINST

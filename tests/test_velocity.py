@@ -141,7 +141,7 @@ def test_batches_of_rates_and_twists_follow_the_moved_screws(dims, rng):
     R = rng.normal(size=(4, 6))
     theta = robot.joint_rates(R, Q)
     passive = robot.passive_rates(R, Q)
-    twists = robot.end_effector_twist(R, Q)
+    twists = robot.end_effector_twists(R, Q)
     assert theta.shape == (4, 12) and passive.shape == (4, 6) and twists.shape == (4, 6)
     np.testing.assert_array_equal(theta[:, PAPER_ACTIVE], R)
     np.testing.assert_array_equal(passive, theta[:, PAPER_PASSIVE])
@@ -166,7 +166,7 @@ def test_batches_of_rates_and_twists_follow_the_moved_screws(dims, rng):
         ),
     ],
 )
-@pytest.mark.parametrize("method", ["joint_rates", "passive_rates", "end_effector_twist"])
+@pytest.mark.parametrize("method", ["joint_rates", "passive_rates", "end_effector_twists"])
 def test_bad_batches_are_rejected(paper_robot, method, rates, q, error, match):
     """A batch with mismatched rows, wrong widths or an open row raises, naming the problem."""
     with pytest.raises(error, match=match):

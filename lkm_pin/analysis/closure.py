@@ -243,7 +243,12 @@ def solve_closure(
         ):
             return fast.angles
     actives = check_active_values(
-        active_angles, actuation.name, len(actuation.active), "active_angles", "angles", "rad",
+        active_angles,
+        actuation.name,
+        len(actuation.active),
+        "active_angles",
+        "angles",
+        "rad",
         batch=q_guess is None,
     )
     if actives.ndim == 1:
@@ -268,8 +273,6 @@ def solve_closure(
             configuration=Q,
         )
     return Q
-
-
 
 
 def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:

@@ -73,6 +73,4 @@ def compute_distances(
     loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Every collision pair's capsule distance at q, in the order of ``loop.pair_links``."""
-    return np.asarray(
-        engine_for(loop, actuation).distances(check_configuration(q, loop.labels))
-    )
+    return np.asarray(engine_for(loop, actuation).distances(check_configuration(q, loop.labels)))

@@ -36,6 +36,7 @@ from ..engine import DEFAULT_SETTINGS, engine_for
 from ..errors import InputError, NotClosedError, SingularActiveSetError
 from ..inputs import (
     LOOP_CONSTRAINTS,
+    as_real_array,
     check_active_values,
     check_configuration,
     check_configurations,
@@ -200,10 +201,10 @@ def _velocity(
     if rates.ndim == 2:
         Q = _batch_configurations(loop, q, len(rates))
         batch = engine.end_effector_twist_batch if twist else engine.joint_rates_batch
-        out, status, sigma, norm = batch(Q, rates)
-        for t in np.flatnonzero(status):
-            _raise(loop, actuation, Q[t], int(status[t]), sigma[t], norm[t], active_rates)
-        return out
+        values, statuses, sigmas, norms = batch(Q, rates)
+        for t in np.flatnonzero(statuses):
+            _raise(loop, actuation, Q[t], int(statuses[t]), sigmas[t], norms[t], active_rates)
+        return values
     angles = check_configuration(q, loop.labels)
     out, status, sigma, norm = single(angles, rates)
     if status:
@@ -224,9 +225,7 @@ def _raise(
         raise NotClosedError(float(norm), CLOSURE_TOLERANCE)
     if status == 2:
         _singular(loop, actuation, q, sigma)
-    raise InputError(
-        "active_rates", given, "rates small enough that the passive rates stay finite"
-    )
+    raise InputError("active_rates", given, "rates small enough that the passive rates stay finite")
 
 
 def _batch_configurations(loop: LoopModel, q: ArrayLike | None, k: int) -> NDArray[np.float64]:
@@ -259,31 +258,43 @@ def compute_passive_rates(
     loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Passive joint rates -J_p^{-1} J_a theta_a (Eq. 10), ascending loop order [rad/s]."""
-    return _velocity(loop, actuation, active_rates, q, twist=False)[
-        ..., actuation.passive_columns
-    ]
+    return _velocity(loop, actuation, active_rates, q, twist=False)[..., actuation.passive_columns]
 
 
 def compute_end_effector_twist(
     loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
-) -> Twist | NDArray[np.float64]:
+) -> Twist:
     """Twist of the end-effector link relative to the fixed link (Eq. 15).
 
     .. math:: {}^0\\$^{e} = J_e \\dot\\theta,
 
     with J_e Pinocchio's WORLD-frame Jacobian of the end-effector link and the
-    joint rates of :func:`compute_joint_rates`. A batch of (k, n - 6) active
-    rates gives a (k, 6) array of twists (w; v_O).
+    joint rates of :func:`compute_joint_rates`. For many configurations at
+    once, :func:`compute_end_effector_twists`.
     """
+    count = len(actuation.active)
+    if not is_float_vector(active_rates, count):
+        check_active_values(active_rates, actuation.name, count, "active_rates", "rates", "rad/s")
     out = _velocity(loop, actuation, active_rates, q, twist=True)
-    if out.ndim == 2:
-        return out
     return Twist.from_vector(out, length_scale=loop.scale)
 
 
-def compute_mobility(
-    loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
-) -> Mobility:
+def compute_end_effector_twists(
+    loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
+) -> NDArray[np.float64]:
+    """(k, 6) end-effector twists (w; v_O) for (k, n - 6) rates at (k, n) configurations."""
+    count = len(actuation.active)
+    rates = as_real_array(active_rates)
+    if rates.ndim != 2:
+        raise InputError(
+            "active_rates",
+            getattr(rates, "shape", active_rates),
+            f"a (k, {count}) array of finite rates for the active joints {actuation.name} [rad/s]",
+        )
+    return _velocity(loop, actuation, active_rates, q, twist=True)
+
+
+def compute_mobility(loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None) -> Mobility:
     """Grubler-Kutzbach and instantaneous mobility at a closed q (default home).
 
     For N = j = n links and revolute joints (f_i = 1), Eq. 1 gives

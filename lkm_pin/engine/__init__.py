@@ -29,28 +29,29 @@ import pinocchio  # loads Pinocchio's libraries and Python converters before the
 from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
 
 try:
-    from . import _engine
+    from ._engine import PINOCCHIO_VERSION as BUILT_AGAINST
+    from ._engine import (
+        Engine,
+        Settings,
+        SolveResult,
+        SolveStatus,
+        StopCause,
+        Tracker,
+        TrackResult,
+    )
+    from ._engine import StopReason as EngineStop
+    from ._engine import tracker as new_tracker
 except ImportError as exc:  # pragma: no cover - a broken install
     raise ImportError(
         f"lkm-pin's compiled engine lkm_pin.engine._engine cannot be loaded ({exc}); "
-        'reinstall the package (pip install -e .), which builds it with CMake and a C++17 compiler'
+        "reinstall the package (pip install -e .), which builds it with CMake and a C++17 compiler"
     ) from None
 
-if _engine.PINOCCHIO_VERSION != pinocchio.__version__:  # pragma: no cover - a stale build
+if BUILT_AGAINST != pinocchio.__version__:  # pragma: no cover - a stale build
     raise ImportError(
-        f"lkm-pin's engine was built against Pinocchio {_engine.PINOCCHIO_VERSION} but "
+        f"lkm-pin's engine was built against Pinocchio {BUILT_AGAINST} but "
         f"Pinocchio {pinocchio.__version__} is installed; reinstall lkm-pin (pip install -e .)"
     )
-
-Engine = _engine.Engine
-Settings = _engine.Settings
-SolveResult = _engine.SolveResult
-SolveStatus = _engine.SolveStatus
-EngineStop = _engine.StopReason
-StopCause = _engine.StopCause
-TrackResult = _engine.TrackResult
-Tracker = _engine.Tracker
-new_tracker = _engine.tracker
 
 #: The defaults, read from the engine; the closure tolerance is the model's.
 DEFAULT_SETTINGS = Settings()
@@ -67,9 +68,7 @@ def _forget(key: int) -> None:
             del _engines[k]
 
 
-def build_engine(
-    loop: LoopModel, actuation: Actuation, settings: Settings | None = None
-) -> Engine:
+def build_engine(loop: LoopModel, actuation: Actuation, settings: Settings | None = None) -> Engine:
     """A new engine for a loop model and an actuation."""
     return Engine(
         loop.model,
@@ -100,6 +99,7 @@ def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
 
 
 __all__ = [
+    "BUILT_AGAINST",
     "DEFAULT_SETTINGS",
     "Engine",
     "EngineStop",

@@ -27,6 +27,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TypeVar
 
 import coal
 import numpy as np
@@ -53,7 +54,10 @@ AXIS_TOLERANCE = 1e-9
 CLOSURE_TOLERANCE = 1e-8
 
 
-def _read_only(array: NDArray[np.generic]) -> NDArray[np.generic]:
+_Array = TypeVar("_Array", bound=np.ndarray)
+
+
+def _read_only(array: _Array) -> _Array:
     array.setflags(write=False)
     return array
 

@@ -1,0 +1,144 @@
+"""Type stubs of the compiled engine (lkm_pin/engine/_engine.cpp)."""
+
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+PINOCCHIO_VERSION: str
+
+class Settings:
+    tolerance: float
+    rounding_floor: float
+    max_iterations: int
+    armijo: float
+    min_step: float
+    singular_tolerance: float
+    closure_tolerance: float
+    corrector_iterations: int
+    chord_iterations: int
+    chord_contraction: float
+    max_joint_step: float
+    reach_safety: float
+    remeasure_turn: float
+    predicted_share: float
+    clearance_margin: float
+    max_halvings: int
+    track_singular_tolerance: float
+    near_singular: float
+    correction_ratio: float
+    absolute_step: float
+    tie_tolerance: float
+    def __init__(self) -> None: ...
+
+class SolveStatus(int):
+    CONVERGED: SolveStatus
+    BUDGET: SolveStatus
+    STAGNATED: SolveStatus
+
+class StopReason(int):
+    NONE: StopReason
+    SINGULARITY: StopReason
+    INTERFERENCE: StopReason
+    JOINT_LIMIT: StopReason
+    NO_CONVERGENCE: StopReason
+
+class StopCause(int):
+    NONE: StopCause
+    SIGMA: StopCause
+    DETERMINANT: StopCause
+    CLEARANCE: StopCause
+    LIMIT: StopCause
+    CORRECTOR: StopCause
+    JOINT_STEP: StopCause
+    BRANCH: StopCause
+    START_SINGULAR: StopCause
+
+class Clearance:
+    distance: float
+    pair: int
+    link1: int
+    link2: int
+
+class SolveResult:
+    angles: NDArray[np.float64]
+    iterations: int
+    error_norm: float
+    normalised_error: float
+    status: SolveStatus
+    sigma_bound: float
+    passive_matrix: NDArray[np.float64]
+    converged: bool
+
+class TrackResult:
+    configurations: NDArray[np.float64]
+    rows: int
+    reason: StopReason
+    cause: StopCause
+    inner: StopCause
+    value: float
+    inner_value: float
+    joint: int
+    joint_value: float
+    clearance: Clearance
+    last_configuration: NDArray[np.float64]
+    sigma: float
+    stopped: bool
+
+class Tracker:
+    start_sigma: float
+    angles: NDArray[np.float64]
+    def run(self, path: NDArray[np.float64], first: int, last: int) -> TrackResult: ...
+
+class Engine:
+    settings: Settings
+    raw_tolerance: float
+    def __init__(
+        self,
+        model: pin.Model,
+        weld: pin.FrameAnchorConstraintModel,
+        geometry: pin.GeometryModel,
+        joint_ids: list[int],
+        pair_links: list[list[int]],
+        end_effector_frame: int,
+        length_scale: float,
+        limits: NDArray[np.float64],
+        active: list[int],
+        settings: Settings,
+    ) -> None: ...
+    def closure_error(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def closure_norm(self, angles: NDArray[np.float64]) -> float: ...
+    def loop_jacobian(self, angles: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]: ...
+    def closure_error_jacobian(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def joint_rates(
+        self, angles: NDArray[np.float64], active_rates: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], int, float, float]: ...
+    def end_effector_twist(
+        self, angles: NDArray[np.float64], active_rates: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], int, float, float]: ...
+    def joint_rates_batch(
+        self, Q: NDArray[np.float64], R: NDArray[np.float64]
+    ) -> tuple[
+        NDArray[np.float64], NDArray[np.int32], NDArray[np.float64], NDArray[np.float64]
+    ]: ...
+    def end_effector_twist_batch(
+        self, Q: NDArray[np.float64], R: NDArray[np.float64]
+    ) -> tuple[
+        NDArray[np.float64], NDArray[np.int32], NDArray[np.float64], NDArray[np.float64]
+    ]: ...
+    def solve(
+        self, actives: NDArray[np.float64], guess: NDArray[np.float64] | None, max_iterations: int
+    ) -> SolveResult: ...
+    def solve_batch(
+        self, A: NDArray[np.float64], max_iterations: int
+    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]: ...
+    def regular(self, result: SolveResult) -> bool: ...
+    def clearance(self, angles: NDArray[np.float64]) -> Clearance: ...
+    def distances(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
+    def placements(
+        self, angles: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def primitive_times(self, angles: NDArray[np.float64], count: int) -> dict[str, Any]: ...
+
+def tracker(engine: Engine, start: NDArray[np.float64], check_interference: bool) -> Tracker: ...
