@@ -24,6 +24,13 @@ of the ratios over the rounds.
 
 from __future__ import annotations
 
+import os
+
+# numpy's OpenBLAS keeps worker threads busy-waiting after each call; on a
+# 2-vCPU machine they take cycles from the thread being timed (measured here:
+# Pinocchio's forwardKinematics 0.58 us with one BLAS thread, 1.0 us without).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import resource
 import statistics

@@ -67,8 +67,6 @@ from .interference import clearance_of
 
 #: The engine's iteration budget of one solve.
 MAX_ITERATIONS = DEFAULT_SETTINGS.max_iterations
-#: The engine's singular tolerance, against which its certified bound is compared.
-SINGULAR_BOUND = DEFAULT_SETTINGS.singular_tolerance
 
 #: Distinct assembly modes differ by more than this in some joint angle [rad].
 MODE_DISTINCTION = 1e-6
@@ -232,16 +230,11 @@ def solve_closure(
     if q_guess is None and is_float_vector(active_angles, len(actuation.active)):
         # The common case, straight to the engine (which refuses non-finite input).
         try:
-            fast = engine.solve(active_angles, None, MAX_ITERATIONS)
+            closed = engine.close(active_angles)
         except ValueError:
-            fast = None
-        if (
-            fast is not None
-            and fast.converged
-            and fast.sigma_bound > SINGULAR_BOUND
-            and not loop.limited
-        ):
-            return fast.angles
+            closed = None
+        if closed is not None:
+            return closed
     actives = check_active_values(
         active_angles,
         actuation.name,
@@ -437,7 +430,7 @@ def track(
     """
     path = _check_path(actuation, active_path)
     q0 = check_configuration(q_start, loop.labels, "q_start").copy()
-    if not np.allclose(q0[actuation.active_columns], path[0], rtol=0.0, atol=1e-12):
+    if not float(np.abs(q0[actuation.active_columns] - path[0]).max()) <= 1e-12:
         raise InputError(
             "q_start",
             q_start,

@@ -258,7 +258,9 @@ def compute_passive_rates(
     loop: LoopModel, actuation: Actuation, active_rates: ArrayLike, q: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Passive joint rates -J_p^{-1} J_a theta_a (Eq. 10), ascending loop order [rad/s]."""
-    return _velocity(loop, actuation, active_rates, q, twist=False)[..., actuation.passive_columns]
+    rates = _velocity(loop, actuation, active_rates, q, twist=False)
+    columns = actuation.passive_columns
+    return rates[columns] if rates.ndim == 1 else rates[:, columns]
 
 
 def compute_end_effector_twist(
@@ -272,10 +274,15 @@ def compute_end_effector_twist(
     joint rates of :func:`compute_joint_rates`. For many configurations at
     once, :func:`compute_end_effector_twists`.
     """
-    count = len(actuation.active)
-    if not is_float_vector(active_rates, count):
-        check_active_values(active_rates, actuation.name, count, "active_rates", "rates", "rad/s")
     out = _velocity(loop, actuation, active_rates, q, twist=True)
+    if out.ndim != 1:
+        count = len(actuation.active)
+        raise InputError(
+            "active_rates",
+            getattr(active_rates, "shape", active_rates),
+            f"{count} finite rates for the active joints {actuation.name} in loop order "
+            "[rad/s] (for a batch, end_effector_twists)",
+        )
     return Twist.from_vector(out, length_scale=loop.scale)
 
 

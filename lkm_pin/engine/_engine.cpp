@@ -255,12 +255,13 @@ class Engine {
   // acceleration errors and four action matrices, which a position solve does
   // not use and which cost more than half of an evaluation (1.0 of 1.8 us,
   // measured by primitive_times). The tests compare this error with calc's.
-  // The joint Jacobians are computed in the same pass as the kinematics
-  // (computeJointJacobians with q), which costs little more than the
-  // kinematics alone and saves a second pass wherever a Jacobian follows.
+  // The joint Jacobians are computed only when a Jacobian is asked for
+  // (jacobians()), from the kinematics already there: trial points of the
+  // line search and the chord iterations need the error alone.
   void evaluate(const VecX& angles) {
     to_pinocchio(angles, q_pin_);
-    pinocchio::computeJointJacobians(model_, data_, q_pin_);
+    pinocchio::forwardKinematics(model_, data_, q_pin_);
+    jacobians_fresh_ = false;
     weld_data_.oMc1 = weld_.joint1_id > 0 ? SE3(data_.oMi[weld_.joint1_id] * weld_.joint1_placement)
                                           : weld_.joint1_placement;
     weld_data_.oMc2 = weld_.joint2_id > 0 ? SE3(data_.oMi[weld_.joint2_id] * weld_.joint2_placement)
@@ -294,8 +295,15 @@ class Engine {
     return jlog.lazyProduct(columns6(jc_, passive_));
   }
 
+  // The joint Jacobians (data.J) at the evaluated configuration.
+  void jacobians() {
+    if (!jacobians_fresh_) pinocchio::computeJointJacobians(model_, data_);
+    jacobians_fresh_ = true;
+  }
+
   // J_c in loop columns after evaluate.
   const Mat6x& constraint_jacobian() {
+    jacobians();
     pin_jc_.setZero(6, model_.nv);
     weld_.jacobian(model_, data_, weld_data_, pin_jc_);
     for (int i = 0; i < n(); ++i) jc_.col(i) = pin_jc_.col(idx_v_[i]);
@@ -456,6 +464,21 @@ class Engine {
     return from_home ? solve_from_home(a, max_iterations) : solve_from(a, start, max_iterations);
   }
 
+  // The configuration of a solve from home when it converged with a regular
+  // J_p and within the limits, else None (the caller then asks solve() why).
+  bp::object close(const VecX& actives) {
+    const VecX a = check_active(actives);
+    SolveResult r;
+    {
+      Lock lock(*this);
+      r = solve_from_home(a, s_.max_iterations);
+    }
+    if (!r.converged() || !regular(r)) return bp::object();
+    for (int i = 0; i < n(); ++i)
+      if (r.angles[i] < low_[i] || r.angles[i] > high_[i]) return bp::object();
+    return bp::object(r.angles);
+  }
+
   // Many solves from home: (k, n) angles (NaN rows where no closed
   // configuration with a regular J_p was found) and the status of each.
   bp::tuple solve_batch(const RowMatX& A, int max_iterations) {
@@ -544,9 +567,9 @@ class Engine {
       t1 = clock();
       times.emplace_back("FrameAnchorConstraintModel::calc", per(t0, t1));
       t0 = clock();
-      for (int i = 0; i < count; ++i) pinocchio::computeJointJacobians(model_, data_, q_pin_);
+      for (int i = 0; i < count; ++i) pinocchio::computeJointJacobians(model_, data_);
       t1 = clock();
-      times.emplace_back("computeJointJacobians (with the kinematics)", per(t0, t1));
+      times.emplace_back("computeJointJacobians (after the kinematics)", per(t0, t1));
       t0 = clock();
       for (int i = 0; i < count; ++i) weld_.jacobian(model_, data_, weld_data_, pin_jc_);
       t1 = clock();
@@ -566,7 +589,7 @@ class Engine {
       t0 = clock();
       for (int i = 0; i < count; ++i) evaluate(a);
       t1 = clock();
-      times.emplace_back("evaluate (configuration, kinematics, Jacobians, log6)", per(t0, t1));
+      times.emplace_back("evaluate (configuration, kinematics, log6)", per(t0, t1));
       t0 = clock();
       for (int i = 0; i < count; ++i) x += passive_derivative().col(0);
       t1 = clock();
@@ -660,7 +683,7 @@ class Engine {
 
   // The end-effector twist (w; v_O) for joint rates, kinematics evaluated.
   Vec6 twist_here(const VecX& rates) {
-    // evaluate() computed the joint Jacobians at this configuration.
+    jacobians();
     pin_jee_.setZero(6, model_.nv);
     pinocchio::getFrameJacobian(model_, data_, ee_frame_, pinocchio::WORLD, pin_jee_);
     Vec6 motion = Vec6::Zero();
@@ -830,6 +853,7 @@ class Engine {
   VecX low_, high_;
   Vec6 weights_;
   double raw_tolerance_ = 0.0, raw_ = 0.0, merit_ = 0.0;
+  bool jacobians_fresh_ = false;
   VecX q_pin_, measure_q_;
   Mat6x jc_, de_, loop_, jee_, tangent_;
   std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
@@ -859,7 +883,7 @@ struct Tracker {
   Clearance clearance;
   double since = 0.0, diameter = 0.0, turned = 0.0, margin;
   Mat6x J, Ja;
-  Eigen::FullPivLU<Mat6> lu;
+  Eigen::PartialPivLU<Mat6> lu;
   Mat6 reference;
   double s_max = 0.0, s_min = 0.0, sigma = 0.0, det_sign = 0.0;
   // What stopped the last failed step.
@@ -880,8 +904,10 @@ struct Tracker {
     det_sign = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
   }
 
+  // At a closed configuration Jlog6 is the identity to within the closure
+  // error (1e-8 at most), so the tracker's Jacobian is J_c itself.
   void refresh() {
-    J = e.derivative();
+    J = e.constraint_jacobian();
     Ja = e.columns(J, e.active_);
     lu.compute(e.columns6(J, e.passive_));
   }
@@ -961,6 +987,12 @@ struct Tracker {
     VecX d_active(na);
     for (int k = 0; k < na; ++k) d_active[k] = goal[k] - angles[e.active_[k]];
     const Vec6 predicted = -lu.solve(Ja * d_active);
+    // A step whose prediction turns a joint so far that the corrected motion
+    // must exceed max_joint_step (or stray from the prediction) is refused
+    // before any correction: it would fail either check after it.
+    const double predicted_turn = std::max(predicted.cwiseAbs().maxCoeff(), d_active.cwiseAbs().maxCoeff());
+    if ((1.0 - s.correction_ratio) * predicted_turn - s.absolute_step > s.max_joint_step)
+      return fail(StopCause::joint_step, predicted_turn);
     if (check_interference &&
         may_touch(predicted.cwiseAbs().sum() + d_active.cwiseAbs().sum(), s.predicted_share))
       return fail(StopCause::clearance);
@@ -1003,20 +1035,24 @@ struct Tracker {
                    std::abs(an[e.passive_[k]] - angles[e.passive_[k]] - predicted[k]));
     if (correction_size > s.correction_ratio * predicted.cwiseAbs().maxCoeff() + s.absolute_step)
       return fail(StopCause::branch, correction_size);
-    // The data hold the corrected configuration's kinematics.
-    const Mat6x Jn = e.derivative();
+    // The data hold the corrected (closed) configuration's kinematics.
+    const Mat6x Jn = e.constraint_jacobian();
     const Mat6 jpn = e.columns6(Jn, e.passive_);
-    Eigen::FullPivLU<Mat6> lun(jpn);
+    Eigen::PartialPivLU<Mat6> lun(jpn);
     const Mat6 jp = e.paper_passive(jpn);
     const double gap = (jp - reference).norm();
     double sg = (s_min - gap) / (s_max + gap);
     const bool exact = sg < std::max(s.track_singular_tolerance, 0.5 * sigma);
-    if (exact) sg = sigma_ratio(jp);
+    Vec6 values;
+    if (exact) {
+      values = Eigen::JacobiSVD<Mat6>(jp).singularValues();
+      sg = values[0] > 0.0 ? values[5] / values[0] : 0.0;
+    }
     const double det = lun.determinant();
     const double sign = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
     if (sign != det_sign) return fail(StopCause::determinant, sg);
     if (sg < s.track_singular_tolerance) return fail(StopCause::sigma, sg);
-    if (exact) set_reference(jp);
+    if (exact) reference = jp, s_max = values[0], s_min = values[5], sigma = sg;
     angles.swap(an);
     J = Jn, Ja = e.columns(Jn, e.active_), lu = lun;
     if (check_interference) {
@@ -1196,6 +1232,7 @@ BOOST_PYTHON_MODULE(_engine) {
       .def("joint_rates_batch", &Engine::joint_rates_batch)
       .def("end_effector_twist_batch", &Engine::end_effector_twist_batch)
       .def("solve", &Engine::solve, (bp::arg("actives"), bp::arg("guess"), bp::arg("max_iterations")))
+      .def("close", &Engine::close)
       .def("solve_batch", &Engine::solve_batch)
       .def("regular", &Engine::regular)
       .def("clearance", &Engine::clearance)

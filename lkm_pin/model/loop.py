@@ -106,7 +106,7 @@ class LoopModel:
 
     # ------------------------------------------------------------------ properties
 
-    @property
+    @cached_property
     def n(self) -> int:
         """Number of joints (= links)."""
         return self.knot.n
