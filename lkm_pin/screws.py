@@ -70,7 +70,11 @@ class Twist:
     @classmethod
     def from_vector(cls, twist: ArrayLike, length_scale: float = 1.0) -> Twist:
         """From a 6-vector in the paper's order (omega; v_O)."""
-        x = np.array(twist, dtype=float).reshape(6)  # a copy, made read-only
+        return cls.own(np.array(twist, dtype=float).reshape(6), length_scale)
+
+    @classmethod
+    def own(cls, x: NDArray[np.float64], length_scale: float = 1.0) -> Twist:
+        """From a float 6-vector (omega; v_O) that the twist takes over (made read-only)."""
         x.setflags(write=False)
         out = object.__new__(cls)
         object.__setattr__(out, "angular", x[:3])

@@ -283,7 +283,7 @@ def compute_end_effector_twist(
             f"{count} finite rates for the active joints {actuation.name} in loop order "
             "[rad/s] (for a batch, end_effector_twists)",
         )
-    return Twist.from_vector(out, length_scale=loop.scale)
+    return Twist.own(out, loop.scale)  # a fresh array from the engine
 
 
 def compute_end_effector_twists(
