@@ -32,7 +32,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..engine import DEFAULT_SETTINGS, engine_for
+from ..engine import DEFAULT_SETTINGS, VelocityStatus, engine_for
 from ..errors import InputError, NotClosedError, SingularActiveSetError
 from ..inputs import (
     LOOP_CONSTRAINTS,
@@ -179,9 +179,9 @@ def _velocity(
     """Joint rates (or end-effector twists) from the engine, with every check it reports.
 
     Arrays of the right type go straight to the engine, which checks sizes and
-    finiteness and returns a status per configuration (0 fine, 1 not closed,
-    2 J_p singular, 3 a result not finite); anything else, and any non-zero
-    status, is checked here and raised with the package's errors.
+    finiteness and returns a :class:`~lkm_pin.engine.VelocityStatus` per
+    configuration; anything else, and any status but OK, is checked here and
+    raised with the package's errors.
     """
     engine = engine_for(loop, actuation)
     single = engine.end_effector_twist if twist else engine.joint_rates
@@ -190,40 +190,50 @@ def _velocity(
         angles = _home(loop.n) if q is None else q
         if is_float_vector(angles, loop.n):
             try:
-                out, status, _, _ = single(angles, active_rates)
+                result = single(angles, active_rates)
             except ValueError:  # not finite: the checks below say so
-                status = -1
-            if status == 0:
-                return out
+                result = None
+            if result is not None and result.status == VelocityStatus.OK:
+                return result.values
     rates = check_active_values(
         active_rates, actuation.name, count, "active_rates", "rates", "rad/s", batch=True
     )
     if rates.ndim == 2:
         Q = _batch_configurations(loop, q, len(rates))
-        batch = engine.end_effector_twist_batch if twist else engine.joint_rates_batch
-        values, statuses, sigmas, norms = batch(Q, rates)
+        batch = (engine.end_effector_twist_batch if twist else engine.joint_rates_batch)(Q, rates)
+        statuses = batch.status
         for t in np.flatnonzero(statuses):
-            _raise(loop, actuation, Q[t], int(statuses[t]), sigmas[t], norms[t], active_rates)
-        return values
+            _raise(
+                loop,
+                actuation,
+                Q[t],
+                VelocityStatus.values[int(statuses[t])],
+                float(batch.sigma[t]),
+                float(batch.closure_norm[t]),
+                active_rates,
+            )
+        return batch.values
     angles = check_configuration(q, loop.labels)
-    out, status, sigma, norm = single(angles, rates)
-    if status:
-        _raise(loop, actuation, angles, status, sigma, norm, active_rates)
-    return out
+    result = single(angles, rates)
+    if result.status != VelocityStatus.OK:
+        _raise(
+            loop, actuation, angles, result.status, result.sigma, result.closure_norm, active_rates
+        )
+    return result.values
 
 
 def _raise(
     loop: LoopModel,
     actuation: Actuation,
     q: NDArray[np.float64],
-    status: int,
+    status: VelocityStatus,
     sigma: float,
     norm: float,
     given: ArrayLike,
 ) -> None:
-    if status == 1:
-        raise NotClosedError(float(norm), CLOSURE_TOLERANCE)
-    if status == 2:
+    if status == VelocityStatus.NOT_CLOSED:
+        raise NotClosedError(norm, CLOSURE_TOLERANCE)
+    if status == VelocityStatus.SINGULAR:
         _singular(loop, actuation, q, sigma)
     raise InputError("active_rates", given, "rates small enough that the passive rates stay finite")
 

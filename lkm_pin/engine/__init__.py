@@ -10,9 +10,10 @@ an :class:`~lkm_pin.model.Actuation`.
 
 * :class:`Settings`: every constant of the solve and the tracker, by name
   (defaults in ``_engine.cpp`` only; ``Settings()`` reads them).
-* :class:`SolveStatus`, :class:`EngineStop` and :class:`StopCause`: enums of
-  the solve's and the tracker's outcomes; :class:`SolveResult` and
-  :class:`TrackResult` the typed results.
+* :class:`SolveStatus`, :class:`EngineStop`, :class:`StopCause` and
+  :class:`VelocityStatus`: enums of the outcomes; :class:`SolveResult`,
+  :class:`TrackResult`, :class:`VelocityResult` and :class:`BatchResult` the
+  typed results.
 * Thread safety: an engine owns one Pinocchio data; a mutex serialises its
   calls, which release the GIL.
 
@@ -31,6 +32,7 @@ from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
 try:
     from ._engine import PINOCCHIO_VERSION as BUILT_AGAINST
     from ._engine import (
+        BatchResult,
         Engine,
         Settings,
         SolveResult,
@@ -38,6 +40,8 @@ try:
         StopCause,
         Tracker,
         TrackResult,
+        VelocityResult,
+        VelocityStatus,
     )
     from ._engine import StopReason as EngineStop
     from ._engine import tracker as new_tracker
@@ -100,6 +104,7 @@ def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
 
 __all__ = [
     "BUILT_AGAINST",
+    "BatchResult",
     "DEFAULT_SETTINGS",
     "Engine",
     "EngineStop",
@@ -109,6 +114,8 @@ __all__ = [
     "StopCause",
     "TrackResult",
     "Tracker",
+    "VelocityResult",
+    "VelocityStatus",
     "build_engine",
     "engine_for",
     "new_tracker",

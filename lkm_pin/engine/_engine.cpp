@@ -121,6 +121,22 @@ struct Clearance {
   int link1 = -1, link2 = -1;
 };
 
+// Whether a velocity result holds.
+enum class VelocityStatus { ok = 0, not_closed = 1, singular = 2, not_finite = 3 };
+
+struct VelocityResult {
+  VecX values;                  // joint rates (loop order) or the twist (w; v_O)
+  VelocityStatus status = VelocityStatus::ok;
+  double sigma = 0.0;           // sigma_min / sigma_max of the normalised J_p (or a lower bound)
+  double closure_norm = 0.0;    // the normalised closure error
+};
+
+struct BatchResult {
+  RowMatX values;               // one row per configuration
+  Eigen::VectorXi status;       // VelocityStatus values
+  VecX sigma, closure_norm;
+};
+
 struct SolveResult {
   VecX angles;
   int iterations = 0;
@@ -366,91 +382,82 @@ class Engine {
     return derivative();
   }
 
-  // Velocity results carry a status: 0 fine, 1 the configuration is not
-  // closed (normalised error above closure_tolerance), 2 J_p is singular
-  // (sigma_min / sigma_max at most singular_tolerance), 3 a result is not
-  // finite (rates too large); with sigma and the normalised closure error.
-  int status_of(double norm, double sigma, const VecX& values) const {
-    if (!(norm <= s_.closure_tolerance)) return 1;
-    if (!(sigma > s_.singular_tolerance)) return 2;
-    if (!values.allFinite()) return 3;
-    return 0;
+  // Velocity results carry a VelocityStatus (the configuration not closed:
+  // normalised error above closure_tolerance; J_p singular: sigma_min /
+  // sigma_max at most singular_tolerance; a result not finite: rates too
+  // large), with sigma and the normalised closure error.
+  VelocityStatus status_of(double norm, double sigma, const VecX& values) const {
+    if (!(norm <= s_.closure_tolerance)) return VelocityStatus::not_closed;
+    if (!(sigma > s_.singular_tolerance)) return VelocityStatus::singular;
+    if (!values.allFinite()) return VelocityStatus::not_finite;
+    return VelocityStatus::ok;
   }
 
-  // (all joint rates from the active ones (Eq. 10), status, sigma, closure norm).
-  bp::tuple joint_rates(const VecX& angles, const VecX& active_rates) {
+  // All joint rates from the active ones (Eq. 10).
+  VelocityResult joint_rates(const VecX& angles, const VecX& active_rates) {
+    VelocityResult r;
+    r.values.resize(n());
+    Lock lock(*this);
+    evaluate(check(angles));
+    r.closure_norm = normalised_error_here();
+    r.sigma = rates_here(check_active(active_rates), r.values);
+    r.status = status_of(r.closure_norm, r.sigma, r.values);
+    return r;
+  }
+
+  // The twist (w; v_O) of the end-effector link.
+  VelocityResult end_effector_twist(const VecX& angles, const VecX& active_rates) {
+    VelocityResult r;
     VecX rates(n());
-    double sigma, norm;
-    int status;
-    {
-      Lock lock(*this);
-      evaluate(check(angles));
-      norm = normalised_error_here();
-      sigma = rates_here(check_active(active_rates), rates);
-      status = status_of(norm, sigma, rates);
-    }
-    return bp::make_tuple(rates, status, sigma, norm);
+    Lock lock(*this);
+    evaluate(check(angles));
+    r.closure_norm = normalised_error_here();
+    r.sigma = rates_here(check_active(active_rates), rates);
+    r.values = twist_here(rates);
+    r.status = status_of(r.closure_norm, r.sigma, rates);
+    if (r.status == VelocityStatus::ok && !r.values.allFinite()) r.status = VelocityStatus::not_finite;
+    return r;
   }
 
-  // (twist (w; v_O) of the end-effector link, status, sigma, closure norm).
-  bp::tuple end_effector_twist(const VecX& angles, const VecX& active_rates) {
-    VecX rates(n());
-    Vec6 twist;
-    double sigma, norm;
-    int status;
-    {
-      Lock lock(*this);
-      evaluate(check(angles));
-      norm = normalised_error_here();
-      sigma = rates_here(check_active(active_rates), rates);
-      twist = twist_here(rates);
-      status = status_of(norm, sigma, rates);
-      if (status == 0 && !twist.allFinite()) status = 3;
-    }
-    return bp::make_tuple(twist, status, sigma, norm);
-  }
-
-  // Batches: (k, n) configurations and (k, n - 6) active rates; per row as above.
-  bp::tuple joint_rates_batch(const RowMatX& Q, const RowMatX& R) {
+  // Batches: (k, n) configurations and (k, n - 6) active rates; per row as
+  // above, the status as an int array (VelocityStatus values).
+  BatchResult joint_rates_batch(const RowMatX& Q, const RowMatX& R) {
     check_batch(Q, R);
     const Eigen::Index k = Q.rows();
-    RowMatX rates(k, n());
-    VecX sigma(k), norm(k);
-    Eigen::VectorXi status(k);
-    {
-      Lock lock(*this);
-      VecX row(n());
-      for (Eigen::Index t = 0; t < k; ++t) {
-        evaluate(Q.row(t).transpose());
-        norm[t] = normalised_error_here();
-        sigma[t] = rates_here(R.row(t).transpose(), row);
-        status[t] = status_of(norm[t], sigma[t], row);
-        rates.row(t) = row.transpose();
-      }
+    BatchResult b;
+    b.values.resize(k, n());
+    b.sigma.resize(k), b.closure_norm.resize(k), b.status.resize(k);
+    Lock lock(*this);
+    VecX row(n());
+    for (Eigen::Index t = 0; t < k; ++t) {
+      evaluate(Q.row(t).transpose());
+      b.closure_norm[t] = normalised_error_here();
+      b.sigma[t] = rates_here(R.row(t).transpose(), row);
+      b.status[t] = int(status_of(b.closure_norm[t], b.sigma[t], row));
+      b.values.row(t) = row.transpose();
     }
-    return bp::make_tuple(rates, status, sigma, norm);
+    return b;
   }
 
-  bp::tuple end_effector_twist_batch(const RowMatX& Q, const RowMatX& R) {
+  BatchResult end_effector_twist_batch(const RowMatX& Q, const RowMatX& R) {
     check_batch(Q, R);
     const Eigen::Index k = Q.rows();
-    RowMatX twists(k, 6);
-    VecX sigma(k), norm(k);
-    Eigen::VectorXi status(k);
-    {
-      Lock lock(*this);
-      VecX row(n());
-      for (Eigen::Index t = 0; t < k; ++t) {
-        evaluate(Q.row(t).transpose());
-        norm[t] = normalised_error_here();
-        sigma[t] = rates_here(R.row(t).transpose(), row);
-        const Vec6 twist = twist_here(row);
-        status[t] = status_of(norm[t], sigma[t], row);
-        if (status[t] == 0 && !twist.allFinite()) status[t] = 3;
-        twists.row(t) = twist.transpose();
-      }
+    BatchResult b;
+    b.values.resize(k, 6);
+    b.sigma.resize(k), b.closure_norm.resize(k), b.status.resize(k);
+    Lock lock(*this);
+    VecX row(n());
+    for (Eigen::Index t = 0; t < k; ++t) {
+      evaluate(Q.row(t).transpose());
+      b.closure_norm[t] = normalised_error_here();
+      b.sigma[t] = rates_here(R.row(t).transpose(), row);
+      const Vec6 twist = twist_here(row);
+      VelocityStatus status = status_of(b.closure_norm[t], b.sigma[t], row);
+      if (status == VelocityStatus::ok && !twist.allFinite()) status = VelocityStatus::not_finite;
+      b.status[t] = int(status);
+      b.values.row(t) = twist.transpose();
     }
-    return bp::make_tuple(twists, status, sigma, norm);
+    return b;
   }
 
   // Damped Newton from a guess (its active angles replaced), or from home
@@ -1142,6 +1149,7 @@ BOOST_PYTHON_MODULE(_engine) {
   eigenpy::enableEigenPy();
   eigenpy::enableEigenPySpecific<Mat6>();
   eigenpy::enableEigenPySpecific<RowMatX>();
+  eigenpy::enableEigenPySpecific<Eigen::VectorXi>();
   eigenpy::enableEigenPySpecific<Eigen::Matrix<double, 6, Eigen::Dynamic>>();
   bp::register_exception_translator<std::invalid_argument>(&translate_invalid);
 
@@ -1175,6 +1183,24 @@ BOOST_PYTHON_MODULE(_engine) {
       .value("JOINT_STEP", StopCause::joint_step)
       .value("BRANCH", StopCause::branch)
       .value("START_SINGULAR", StopCause::start_singular);
+
+  bp::enum_<VelocityStatus>("VelocityStatus")
+      .value("OK", VelocityStatus::ok)
+      .value("NOT_CLOSED", VelocityStatus::not_closed)
+      .value("SINGULAR", VelocityStatus::singular)
+      .value("NOT_FINITE", VelocityStatus::not_finite);
+
+  bp::class_<VelocityResult>("VelocityResult", bp::no_init)
+      .add_property("values", bp::make_getter(&VelocityResult::values, bp::return_value_policy<bp::return_by_value>()))
+      .def_readonly("status", &VelocityResult::status)
+      .def_readonly("sigma", &VelocityResult::sigma)
+      .def_readonly("closure_norm", &VelocityResult::closure_norm);
+
+  bp::class_<BatchResult>("BatchResult", bp::no_init)
+      .add_property("values", bp::make_getter(&BatchResult::values, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("status", bp::make_getter(&BatchResult::status, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("sigma", bp::make_getter(&BatchResult::sigma, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("closure_norm", bp::make_getter(&BatchResult::closure_norm, bp::return_value_policy<bp::return_by_value>()));
 
   bp::class_<Clearance>("Clearance", bp::no_init)
       .def_readonly("distance", &Clearance::distance)

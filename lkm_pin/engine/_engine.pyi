@@ -55,6 +55,25 @@ class StopCause(int):
     BRANCH: StopCause
     START_SINGULAR: StopCause
 
+class VelocityStatus(int):
+    OK: VelocityStatus
+    NOT_CLOSED: VelocityStatus
+    SINGULAR: VelocityStatus
+    NOT_FINITE: VelocityStatus
+    values: dict[int, VelocityStatus]
+
+class VelocityResult:
+    values: NDArray[np.float64]
+    status: VelocityStatus
+    sigma: float
+    closure_norm: float
+
+class BatchResult:
+    values: NDArray[np.float64]
+    status: NDArray[np.int32]
+    sigma: NDArray[np.float64]
+    closure_norm: NDArray[np.float64]
+
 class Clearance:
     distance: float
     pair: int
@@ -113,20 +132,14 @@ class Engine:
     def closure_error_jacobian(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def joint_rates(
         self, angles: NDArray[np.float64], active_rates: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], int, float, float]: ...
+    ) -> VelocityResult: ...
     def end_effector_twist(
         self, angles: NDArray[np.float64], active_rates: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], int, float, float]: ...
-    def joint_rates_batch(
-        self, Q: NDArray[np.float64], R: NDArray[np.float64]
-    ) -> tuple[
-        NDArray[np.float64], NDArray[np.int32], NDArray[np.float64], NDArray[np.float64]
-    ]: ...
+    ) -> VelocityResult: ...
+    def joint_rates_batch(self, Q: NDArray[np.float64], R: NDArray[np.float64]) -> BatchResult: ...
     def end_effector_twist_batch(
         self, Q: NDArray[np.float64], R: NDArray[np.float64]
-    ) -> tuple[
-        NDArray[np.float64], NDArray[np.int32], NDArray[np.float64], NDArray[np.float64]
-    ]: ...
+    ) -> BatchResult: ...
     def solve(
         self, actives: NDArray[np.float64], guess: NDArray[np.float64] | None, max_iterations: int
     ) -> SolveResult: ...
