@@ -104,8 +104,8 @@ def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
 
 __all__ = [
     "BUILT_AGAINST",
-    "BatchResult",
     "DEFAULT_SETTINGS",
+    "BatchResult",
     "Engine",
     "EngineStop",
     "Settings",
