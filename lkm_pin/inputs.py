@@ -165,6 +165,19 @@ def check_count(name: str, value: object, minimum: int = 0, what: str = "") -> i
     return int(value)
 
 
+def check_flag(name: str, value: object) -> bool:
+    """A yes/no option (a Python or NumPy bool) as a bool."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise InputError(name, value, "True or False")
+    return bool(value)
+
+
+def check_callback(name: str, value: object) -> None:
+    """None or something callable."""
+    if value is not None and not callable(value):
+        raise InputError(name, value, "None or a callable")
+
+
 def nearest_joints(n: int, fixed_link: int) -> tuple[int, ...]:
     """The n - 6 joints nearest the fixed link, alternating sides (ABCJKL for the trefoil)."""
     count = n - LOOP_CONSTRAINTS

@@ -33,6 +33,7 @@ from .inputs import (
     LOOP_CONSTRAINTS,
     JointSpec,
     LimitSpec,
+    as_real_array,
     check_configuration,
     check_link_index,
     check_positive,
@@ -186,6 +187,8 @@ class KnotManipulator:
 
     def save_urdf(self, path: str | Path, cut: JointSpec | None = None) -> Path:
         """Write :meth:`to_urdf` to a file (whole or not at all) and return its path."""
+        if not isinstance(path, (str, Path)):
+            raise InputError("path", path, "a file path (str or pathlib.Path)")
         target = Path(path)
         text = self.to_urdf(cut)
         partial = target.with_name(f".{target.name}.partial")
@@ -351,9 +354,11 @@ class KnotManipulator:
 
     def from_pinocchio(self, q_pin: ArrayLike) -> NDArray[np.float64]:
         """Loop-order angles from a Pinocchio configuration (continuous joints in (-pi, pi])."""
-        qp = np.asarray(q_pin, dtype=float)
-        if qp.shape != (self.model.nq,):
-            raise InputError("q_pin", q_pin, f"a Pinocchio configuration of size {self.model.nq}")
+        qp = as_real_array(q_pin)
+        if qp.shape != (self.model.nq,) or not np.isfinite(qp).all():
+            raise InputError(
+                "q_pin", q_pin, f"a finite Pinocchio configuration of size {self.model.nq}"
+            )
         return self.loop.from_pinocchio(qp)
 
     # ------------------------------------------------------------------ kinematics
@@ -467,7 +472,7 @@ class KnotManipulator:
     ) -> NDArray[np.float64]:
         """(T, n) configurations along a path of active angles, on one branch."""
         return closure.track(
-            self.loop, self.actuation, active_path, q_start, progress, check_interference
+            self.loop, self.actuation, active_path, q_start, check_interference, progress
         )
 
     def demo_path(self, rows: int = 200) -> NDArray[np.float64]:

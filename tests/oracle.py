@@ -30,12 +30,21 @@ class Oracle:
         self.data = self.model.createData()
         self.weld = robot.weld
         self.weld_data = self.weld.createData()
-        self.columns = np.asarray(robot.loop.idx_v)  # Pinocchio velocity index per loop joint
+        # Pinocchio's velocity index of each joint, loop order, from the model's joint names.
+        self.columns = np.array(
+            [self.model.joints[self.model.getJointId(f"joint_{x}")].idx_v for x in robot.labels]
+        )
+        self.joints = [self.model.joints[self.model.getJointId(f"joint_{x}")] for x in robot.labels]
         self.scale = robot.knot.scale
 
     def residual(self, q: np.ndarray) -> np.ndarray:
         """The weld's position error at loop angles q, (linear; angular)."""
-        q_pin = self.robot.to_pinocchio(q)
+        q_pin = pin.neutral(self.model)
+        for angle, joint in zip(q, self.joints, strict=True):
+            if joint.nq == 2:  # continuous: (cos, sin)
+                q_pin[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+            else:
+                q_pin[joint.idx_q] = angle
         pin.computeJointJacobians(self.model, self.data, q_pin)
         self.weld.calc(self.model, self.data, self.weld_data)
         return np.array(self.weld_data.constraint_position_error)
@@ -56,7 +65,7 @@ class Oracle:
         q[self.robot.active_columns] = active
         passive = self.robot.passive_columns
         error = self.residual(q)
-        for _ in range(iterations):
+        for _ in range(iterations + 1):
             if self.normalised(error) <= ORACLE_TOLERANCE:
                 return q
             step = np.linalg.solve(self.derivative(q)[:, passive], -error)
@@ -72,6 +81,15 @@ class Oracle:
             else:
                 break
         raise RuntimeError(f"the reference solve did not converge ({self.normalised(error):.3g})")
+
+    def start(self, active: np.ndarray) -> np.ndarray:
+        """Home moved along its tangent by the actives (Eq. 10 at home): a guess for solve."""
+        D = self.derivative(np.zeros(self.robot.n))
+        q = np.zeros(self.robot.n)
+        q[self.robot.active_columns] = active
+        passive, act = self.robot.passive_columns, self.robot.active_columns
+        q[passive] = -np.linalg.solve(D[:, passive], D[:, act] @ active)
+        return q
 
     def track(self, path: np.ndarray, q_start: np.ndarray | None = None) -> np.ndarray:
         """Each row solved from the previous row's solution."""

@@ -70,19 +70,19 @@ def test_engine_error_is_pinocchios_constraint_error(cut, rng):
 
 
 def test_solve_agrees_with_the_reference_newton(robot, oracle, rng):
-    """Solutions within +-0.2 rad of home agree with the oracle's Newton from the same start."""
+    """Within +-0.2 rad, every input the oracle closes the engine closes, to the same angles."""
     compared = 0
     for _ in range(40):
         active = rng.uniform(-0.2, 0.2, 6)
         try:
-            result = closure.solve(robot.loop, robot.actuation, active)
-        except lkm_pin.ClosureError:
-            continue
-        reference = oracle.solve(active, result.q)  # polishes, must not move it
+            reference = oracle.solve(active, oracle.start(active))  # its own Newton and start
+        except RuntimeError:
+            continue  # the plain reference misses some that the engine's better start closes
+        result = closure.solve(robot.loop, robot.actuation, active)
         assert np.abs(result.q - reference).max() < ORACLE_AGREEMENT
         assert oracle.normalised(oracle.residual(result.q)) < 1e-10
         compared += 1
-    assert compared >= 35
+    assert compared >= 30
 
 
 def test_track_agrees_with_the_reference_tracker(robot, oracle):
@@ -128,14 +128,13 @@ def test_batched_solve_matches_single_solves(robot, rng):
 def test_batched_solve_reports_rows_without_solution(robot):
     """A batch with unreachable rows raises, naming them, and keeps the others."""
     A = np.zeros((3, 6))
-    A[1] = [3.0, -3.0, 3.0, -3.0, 3.0, -3.0]
-    try:
-        Q = robot.solve_closure(A)
-    except lkm_pin.ClosureError as error:
-        Q = error.configuration
-        assert "row 1" in str(error)
-        assert np.isnan(Q[1]).all()
-    assert np.allclose(Q[0], 0.0, atol=1e-12) and np.allclose(Q[2], 0.0, atol=1e-12)
+    A[1] = np.pi / 2  # no closed configuration is found from home for these actives
+    with pytest.raises(lkm_pin.ClosureError) as info:
+        robot.solve_closure(A)
+    assert "1 of 3 rows" in str(info.value) and "row 1" in str(info.value)
+    Q = info.value.configuration
+    assert np.isnan(Q[1]).all()
+    assert np.abs(Q[[0, 2]]).max() < 1e-12
 
 
 def test_batched_rates_and_twists_match_single_calls(robot, rng):
@@ -177,17 +176,26 @@ def test_clearance_ties_are_decided_by_pair_order(robot):
 
 
 def test_interference_stop_names_the_canonical_pair(robot):
-    """The pair of an interference stop is the first, in pair order, of those tied at the stop."""
+    """An interference stop among pairs tied within tie_tolerance names the first in pair order."""
     path = robot.line_path([0.3, -0.2, 0.25, 0.1, -0.3, 0.2], 200)
-    with pytest.raises(lkm_pin.TrackingError) as info:
+    settings = eng.Settings()
+    settings.tie_tolerance = 0.2  # x L = 30: the closest pairs at the stop are all tied
+    engine = eng.build_engine(robot.loop, robot.actuation, settings)
+    result = eng.new_tracker(engine, np.zeros(12), True).run(path, 1, 200)
+    assert result.reason == eng.EngineStop.INTERFERENCE
+    d = stick_distances(robot, result.last_configuration)  # independent segment distances
+    capsule = {pair: dist - 2 * robot.link_radius for pair, dist in d.items()}
+    smallest = min(capsule.values())
+    tied = sorted(p for p, dist in capsule.items() if dist <= smallest + 0.2 * robot.knot.scale)
+    assert len(tied) > 1
+    c = result.clearance
+    assert (c.link1, c.link2) == tied[0]
+    with pytest.raises(lkm_pin.TrackingError) as info:  # the default tolerance: no tie here
         robot.track(path)
     last = info.value.last_configuration
     d = stick_distances(robot, last)
-    capsule = {pair: dist - 2 * robot.link_radius for pair, dist in d.items()}
-    smallest = min(capsule.values())
-    tied = sorted(pair for pair, dist in capsule.items() if dist <= smallest + 1e-9)
-    names = tuple(robot.knot.link_name(k) for k in tied[0])
-    assert info.value.links == names
+    closest = min(d, key=d.get)
+    assert info.value.links == tuple(robot.knot.link_name(k) for k in closest)
 
 
 def test_one_manipulator_is_safe_from_four_threads(robot, rng):
@@ -202,6 +210,7 @@ def test_one_manipulator_is_safe_from_four_threads(robot, rng):
             robot.end_effector_twist(R[t], Q[t]).vector,
             robot.clearance(Q[t]).distance,
             robot.solve_closure(A[t], Q[t]),
+            robot.track(np.linspace(A[t], A[(t + 1) % 40], 4), Q[t])[-1],
         )
 
     serial = [work(t) for t in range(40)]

@@ -58,8 +58,10 @@ from ..errors import ClosureError, InputError, StopReason, TrackingError
 from ..inputs import (
     as_real_array,
     check_active_values,
+    check_callback,
     check_configuration,
     check_count,
+    check_flag,
     is_float_vector,
 )
 from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
@@ -151,9 +153,9 @@ def solve(
         active_angles: Angles of the active joints, ascending loop order [rad].
         q_guess: Full loop-order configuration whose passive angles start the
             iteration (its active angles are replaced by ``active_angles``).
-            None starts from home moved along its tangent, the first-order
-            prediction of Eq. 10 (d q_p = -J_p^-1 J_a d q_a, computed once per
-            engine, from the actives' angles wrapped to [-pi, pi)), and if
+            None starts from home's second-order prediction (the tangent of
+            Eq. 10, d q_p = -J_p^-1 J_a d q_a, and its derivative, found once
+            per engine, at the actives' angles wrapped to (-pi, pi]), and if
             the iteration fails from there, from home itself.
         max_iterations: Iteration budget (default the engine's, 60).
         check_limits: Raise if the solution leaves the joint limits (with
@@ -248,9 +250,9 @@ def solve_closure(
         guess = None if q_guess is None else check_configuration(q_guess, loop.labels, "q_guess")
         result = engine.solve(actives, guess, MAX_ITERATIONS)
         return _result(loop, actuation, engine, result, MAX_ITERATIONS, True).q
-    Q, status = engine.solve_batch(actives, MAX_ITERATIONS)
-    Q = np.asarray(Q)
-    failed = np.asarray(status) != 0
+    batch = engine.solve_batch(actives, MAX_ITERATIONS)
+    Q = batch.configurations
+    failed = batch.status != int(SolveStatus.CONVERGED)
     if loop.limited:
         outside = ((Q < loop.limits[:, 0]) | (Q > loop.limits[:, 1])).any(axis=1)
         Q[outside] = np.nan
@@ -324,6 +326,7 @@ def assembly_modes(
     """
     actives = check_active_angles(actuation, active_angles)
     starts = check_count("starts", starts, 0, "a number of starts >= 0")
+    seed = check_count("seed", seed, 0, "a whole number >= 0")
     guesses = np.zeros((starts + 1, loop.n))
     guesses[1:, actuation.passive_columns] = _spread_guesses(starts, seed)
     found: list[ClosureResult] = []
@@ -333,6 +336,7 @@ def assembly_modes(
         except ClosureError:
             continue
         q = _into_limits(wrap_angles(result.q), loop.limits)
+        q[actuation.active_columns] = actives  # the actives asked for, not their wrap
         if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
             continue
         violations = tuple(limit_violations(loop, q))
@@ -395,8 +399,8 @@ def track(
     actuation: Actuation,
     active_path: ArrayLike,
     q_start: ArrayLike | None = None,
-    progress: Callable[[int, int], None] | None = None,
     check_interference: bool = True,
+    progress: Callable[[int, int], None] | None = None,
 ) -> NDArray[np.float64]:
     """Follow the branch through q_start along a path of active angles.
 
@@ -412,9 +416,9 @@ def track(
         active_path: (T, n - 6) active angles, ascending loop order [rad].
         q_start: A closed configuration whose active angles equal the path's
             first row (default home, which needs a first row of zeros).
-        progress: Called as progress(done, total) after each path row.
         check_interference: Stop before two non-adjacent stick capsules touch;
             joint limits are always honoured.
+        progress: Called as progress(done, total) after each path row.
 
     Returns:
         (T, n) configurations in loop order, the first being q_start.
@@ -429,6 +433,8 @@ def track(
             and, for an interference, the two links.
     """
     path = _check_path(actuation, active_path)
+    check_interference = check_flag("check_interference", check_interference)
+    check_callback("progress", progress)
     q0 = check_configuration(q_start, loop.labels, "q_start").copy()
     if not float(np.abs(q0[actuation.active_columns] - path[0]).max()) <= 1e-12:
         raise InputError(

@@ -13,7 +13,8 @@ The samples are drawn from the seed before any work is shared out, and the
 results are put back in sample order, so the same seed gives the same result
 whatever the executor. Work goes to any ``concurrent.futures.Executor`` as
 chunks; each worker builds its own loop model from the URDF text (one per
-thread), so that pools and clusters share nothing but text.
+thread), so that pools and clusters share nothing but text. Without an
+executor the loop model itself is used, and nothing is emitted or parsed.
 
 Needs scipy (convex hull); the plot needs matplotlib: ``pip install lkm-pin[workspace]``.
 """
@@ -33,7 +34,7 @@ import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError, LKMError, StopReason, TrackingError
-from ..inputs import as_real_array, check_count
+from ..inputs import as_real_array, check_count, check_flag
 from ..model import Actuation, LoopModel
 from ..progress import ProgressBar
 from .closure import track
@@ -148,8 +149,15 @@ def _loop_from(urdf: str) -> tuple[LoopModel, Actuation]:
 def _work(
     urdf: str, samples: NDArray[np.float64], check_interference: bool
 ) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
-    """Track home -> each sample; (None, q) if reached, (reason, None) if not."""
+    """In a worker: track home -> each sample, on a loop model of the worker's own."""
     loop, actuation = _loop_from(urdf)
+    return _track_samples(loop, actuation, samples, check_interference)
+
+
+def _track_samples(
+    loop: LoopModel, actuation: Actuation, samples: NDArray[np.float64], check_interference: bool
+) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
+    """Track home -> each sample; (None, q) if reached, (reason, None) if not."""
     out: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
     for target in samples:
         rows = max(2, math.ceil(float(np.abs(target).max()) / STEP) + 1)
@@ -190,6 +198,12 @@ def sample(
             progress(done, total), or None for a bar from 1000 samples.
     """
     n = check_count("n", n, 1, "a positive number of samples")
+    seed = check_count("seed", seed, 0, "a whole number >= 0")
+    check_interference = check_flag("check_interference", check_interference)
+    if executor is not None and not isinstance(executor, Executor):
+        raise InputError("executor", executor, "None or a concurrent.futures.Executor")
+    if not (progress is None or isinstance(progress, (bool, np.bool_)) or callable(progress)):
+        raise InputError("progress", progress, "None, True, False or a callable")
     count = len(actuation.active)
     spread = as_real_array(active_range)
     if spread.shape not in ((), (count,)):
@@ -204,7 +218,6 @@ def sample(
                 "limits", limits, f"None or an ({loop.n}, 2) array of joint limits [rad]"
             )
         loop = loop.replace(limits=table)
-    urdf = loop.to_urdf(actuation.active)
     rng = np.random.default_rng(seed)
     targets = rng.uniform(-1.0, 1.0, (n, count)) * half
     chunks = [targets[i : i + CHUNK] for i in range(0, n, CHUNK)]
@@ -212,10 +225,11 @@ def sample(
     results: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
     if executor is None:
         for chunk in chunks:
-            results += _work(urdf, chunk, check_interference)
+            results += _track_samples(loop, actuation, chunk, check_interference)
             if report:
                 report(len(results), n)
     else:
+        urdf = loop.to_urdf(actuation.active)  # what the workers build their loop model from
         futures = [executor.submit(_work, urdf, chunk, check_interference) for chunk in chunks]
         for future in futures:  # in submission order: deterministic
             results += future.result()

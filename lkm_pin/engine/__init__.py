@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import threading
 import weakref
+from collections import OrderedDict
 
 import pinocchio  # loads Pinocchio's libraries and Python converters before the extension
 
@@ -33,6 +34,7 @@ try:
     from ._engine import PINOCCHIO_VERSION as BUILT_AGAINST
     from ._engine import (
         BatchResult,
+        BatchSolution,
         Engine,
         Settings,
         SolveResult,
@@ -61,15 +63,18 @@ if BUILT_AGAINST != pinocchio.__version__:  # pragma: no cover - a stale build
 DEFAULT_SETTINGS = Settings()
 DEFAULT_SETTINGS.closure_tolerance = CLOSURE_TOLERANCE
 
-_lock = threading.Lock()
-#: Engines by (id of the loop model, active set); an entry goes with its loop model.
-_engines: dict[tuple[int, tuple[int, ...]], Engine] = {}
+#: Engines kept per loop model (the most recently used active sets); each holds
+#: its own copy of the Pinocchio model, data and capsules (about 0.8 MB for the trefoil).
+ENGINES_PER_LOOP = 8
+
+_lock = threading.RLock()
+#: Engines by id of the loop model, then by active set, least recently used first;
+#: a loop model's entry goes with it.
+_engines: dict[int, OrderedDict[tuple[int, ...], Engine]] = {}
 
 
 def _forget(key: int) -> None:
-    with _lock:
-        for k in [k for k in _engines if k[0] == key]:
-            del _engines[k]
+    _engines.pop(key, None)  # atomic: safe even from a finalizer run inside engine_for
 
 
 def build_engine(loop: LoopModel, actuation: Actuation, settings: Settings | None = None) -> Engine:
@@ -90,22 +95,32 @@ def build_engine(loop: LoopModel, actuation: Actuation, settings: Settings | Non
 
 def engine_for(loop: LoopModel, actuation: Actuation) -> Engine:
     """The cached engine of a loop model and actuation (default settings)."""
-    key = (id(loop), actuation.active)
-    engine = _engines.get(key)
-    if engine is None:
-        with _lock:
-            engine = _engines.get(key)
-            if engine is None:
-                if not any(k[0] == key[0] for k in _engines):
-                    weakref.finalize(loop, _forget, key[0])
-                engine = _engines[key] = build_engine(loop, actuation)
-    return engine
+    per_loop = _engines.get(id(loop))
+    if per_loop is not None:
+        engine = per_loop.get(actuation.active)
+        if engine is not None:
+            return engine
+    with _lock:
+        per_loop = _engines.get(id(loop))
+        if per_loop is None:
+            per_loop = _engines[id(loop)] = OrderedDict()
+            weakref.finalize(loop, _forget, id(loop))
+        engine = per_loop.get(actuation.active)
+        if engine is None:
+            engine = per_loop[actuation.active] = build_engine(loop, actuation)
+            while len(per_loop) > ENGINES_PER_LOOP:
+                per_loop.popitem(last=False)
+        else:
+            per_loop.move_to_end(actuation.active)
+        return engine
 
 
 __all__ = [
     "BUILT_AGAINST",
     "DEFAULT_SETTINGS",
+    "ENGINES_PER_LOOP",
     "BatchResult",
+    "BatchSolution",
     "Engine",
     "EngineStop",
     "Settings",

@@ -94,8 +94,9 @@ struct Settings {
   double tie_tolerance = 1e-12;
 };
 
-// Why a solve ended.
-enum class SolveStatus { converged = 0, budget = 1, stagnated = 2 };
+// Why a solve ended (singular: converged, but J_p is singular there; only
+// batches report it, a single solve's caller checks regular()).
+enum class SolveStatus { converged = 0, budget = 1, stagnated = 2, singular = 3 };
 
 // Why a track stopped: the kind, for programs.
 enum class StopReason { none = 0, singularity, interference, joint_limit, no_convergence };
@@ -109,8 +110,7 @@ enum class StopCause {
   limit,          // a joint would leave its limits
   corrector,      // the corrector did not converge
   joint_step,     // a joint would turn too far in one step
-  branch,         // the corrector moved too far from the prediction
-  start_singular  // J_p is (nearly) singular at the start
+  branch          // the corrector moved too far from the prediction
 };
 
 // ------------------------------------------------------------------ results
@@ -135,6 +135,12 @@ struct BatchResult {
   RowMatX values;               // one row per configuration
   Eigen::VectorXi status;       // VelocityStatus values
   VecX sigma, closure_norm;
+};
+
+struct BatchSolution {
+  RowMatX configurations;      // NaN rows where no solution
+  Eigen::VectorXi status;      // SolveStatus values
+  Eigen::VectorXi iterations;
 };
 
 struct SolveResult {
@@ -186,11 +192,12 @@ double sigma_ratio_bound(const Mat6& m) {
   return 1.0 / (m.norm() * lu.inverse().norm());
 }
 
-double wrap(double angle) {  // to [-pi, pi)
-  const double two_pi = 2.0 * M_PI;
-  double w = std::fmod(angle + M_PI, two_pi);
-  if (w < 0) w += two_pi;
-  return w - M_PI;
+// The angle in (-pi, pi] of the same pose, with sin and cos's exact argument
+// reduction (fmod by the double 2 pi drifts from it beyond about 1e12 rad).
+double wrap(double angle) {
+  double s, c;
+  ::sincos(angle, &s, &c);
+  return std::atan2(s, c);
 }
 
 class Engine {
@@ -243,7 +250,6 @@ class Engine {
     jc_ = Mat6x::Zero(6, n);
     de_ = Mat6x::Zero(6, n);
     loop_ = Mat6x::Zero(6, n);
-    jee_ = Mat6x::Zero(6, n);
     std::vector<bool> is_active(n, false);
     for (Eigen::Index k = 0; k < bp::len(active); ++k) {
       const int i = bp::extract<int>(active[k]);
@@ -487,26 +493,27 @@ class Engine {
   }
 
   // Many solves from home: (k, n) angles (NaN rows where no closed
-  // configuration with a regular J_p was found) and the status of each.
-  bp::tuple solve_batch(const RowMatX& A, int max_iterations) {
+  // configuration with a regular J_p was found) and each one's SolveStatus.
+  BatchSolution solve_batch(const RowMatX& A, int max_iterations) {
     if (A.cols() != int(active_.size()) || !A.allFinite())
       throw std::invalid_argument("(k, n - 6) finite actives needed");
     const Eigen::Index k = A.rows();
-    RowMatX out(k, n());
-    Eigen::VectorXi status(k);
-    {
-      Lock lock(*this);
-      for (Eigen::Index t = 0; t < k; ++t) {
-        const SolveResult r = solve_from_home(A.row(t).transpose(), max_iterations);
-        const bool ok = r.converged() && regular(r);
-        status[t] = ok ? 0 : (r.converged() ? 3 : int(r.status));
-        if (ok)
-          out.row(t) = r.angles.transpose();
-        else
-          out.row(t).setConstant(std::numeric_limits<double>::quiet_NaN());
-      }
+    BatchSolution b;
+    b.configurations.resize(k, n());
+    b.status.resize(k);
+    b.iterations.resize(k);
+    Lock lock(*this);
+    for (Eigen::Index t = 0; t < k; ++t) {
+      const SolveResult r = solve_from_home(A.row(t).transpose(), max_iterations);
+      const bool ok = r.converged() && regular(r);
+      b.status[t] = int(ok || !r.converged() ? r.status : SolveStatus::singular);
+      b.iterations[t] = r.iterations;
+      if (ok)
+        b.configurations.row(t) = r.angles.transpose();
+      else
+        b.configurations.row(t).setConstant(std::numeric_limits<double>::quiet_NaN());
     }
-    return bp::make_tuple(out, status);
+    return b;
   }
 
   // Whether J_p is regular at a converged solution: the certified bound, else an SVD.
@@ -550,8 +557,9 @@ class Engine {
 
 
   // Seconds per call of each primitive of one Newton iteration, at angles
-  // (benchmarks/bench_closure.py reports them).
+  // (benchmarks/bench_engine.py reports them).
   bp::dict primitive_times(const VecX& angles, int count) {
+    if (count < 1) throw std::invalid_argument("count must be at least 1");
     bp::dict out;
     std::vector<std::pair<std::string, double>> times;
     {
@@ -862,7 +870,7 @@ class Engine {
   double raw_tolerance_ = 0.0, raw_ = 0.0, merit_ = 0.0;
   bool jacobians_fresh_ = false;
   VecX q_pin_, measure_q_;
-  Mat6x jc_, de_, loop_, jee_, tangent_;
+  Mat6x jc_, de_, loop_, tangent_;
   std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
   bool curvature_known_ = false;
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
@@ -1108,7 +1116,10 @@ struct TrackerHandle {
     Engine::Lock lock(*engine);
     return tracker->run(path, first, last);
   }
-  VecX angles() const { return tracker->angles; }
+  VecX angles() {
+    Engine::Lock lock(*engine);
+    return tracker->angles;
+  }
 };
 
 std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engine,
@@ -1166,7 +1177,8 @@ BOOST_PYTHON_MODULE(_engine) {
   bp::enum_<SolveStatus>("SolveStatus")
       .value("CONVERGED", SolveStatus::converged)
       .value("BUDGET", SolveStatus::budget)
-      .value("STAGNATED", SolveStatus::stagnated);
+      .value("STAGNATED", SolveStatus::stagnated)
+      .value("SINGULAR", SolveStatus::singular);
   bp::enum_<StopReason>("StopReason")
       .value("NONE", StopReason::none)
       .value("SINGULARITY", StopReason::singularity)
@@ -1181,8 +1193,7 @@ BOOST_PYTHON_MODULE(_engine) {
       .value("LIMIT", StopCause::limit)
       .value("CORRECTOR", StopCause::corrector)
       .value("JOINT_STEP", StopCause::joint_step)
-      .value("BRANCH", StopCause::branch)
-      .value("START_SINGULAR", StopCause::start_singular);
+      .value("BRANCH", StopCause::branch);
 
   bp::enum_<VelocityStatus>("VelocityStatus")
       .value("OK", VelocityStatus::ok)
@@ -1201,6 +1212,11 @@ BOOST_PYTHON_MODULE(_engine) {
       .add_property("status", bp::make_getter(&BatchResult::status, bp::return_value_policy<bp::return_by_value>()))
       .add_property("sigma", bp::make_getter(&BatchResult::sigma, bp::return_value_policy<bp::return_by_value>()))
       .add_property("closure_norm", bp::make_getter(&BatchResult::closure_norm, bp::return_value_policy<bp::return_by_value>()));
+
+  bp::class_<BatchSolution>("BatchSolution", bp::no_init)
+      .add_property("configurations", bp::make_getter(&BatchSolution::configurations, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("status", bp::make_getter(&BatchSolution::status, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("iterations", bp::make_getter(&BatchSolution::iterations, bp::return_value_policy<bp::return_by_value>()));
 
   bp::class_<Clearance>("Clearance", bp::no_init)
       .def_readonly("distance", &Clearance::distance)

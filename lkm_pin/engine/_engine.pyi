@@ -36,6 +36,7 @@ class SolveStatus(int):
     CONVERGED: SolveStatus
     BUDGET: SolveStatus
     STAGNATED: SolveStatus
+    SINGULAR: SolveStatus
 
 class StopReason(int):
     NONE: StopReason
@@ -53,7 +54,6 @@ class StopCause(int):
     CORRECTOR: StopCause
     JOINT_STEP: StopCause
     BRANCH: StopCause
-    START_SINGULAR: StopCause
 
 class VelocityStatus(int):
     OK: VelocityStatus
@@ -73,6 +73,11 @@ class BatchResult:
     status: NDArray[np.int32]
     sigma: NDArray[np.float64]
     closure_norm: NDArray[np.float64]
+
+class BatchSolution:
+    configurations: NDArray[np.float64]
+    status: NDArray[np.int32]
+    iterations: NDArray[np.int32]
 
 class Clearance:
     distance: float
@@ -144,9 +149,7 @@ class Engine:
         self, actives: NDArray[np.float64], guess: NDArray[np.float64] | None, max_iterations: int
     ) -> SolveResult: ...
     def close(self, actives: NDArray[np.float64]) -> NDArray[np.float64] | None: ...
-    def solve_batch(
-        self, A: NDArray[np.float64], max_iterations: int
-    ) -> tuple[NDArray[np.float64], NDArray[np.int32]]: ...
+    def solve_batch(self, A: NDArray[np.float64], max_iterations: int) -> BatchSolution: ...
     def regular(self, result: SolveResult) -> bool: ...
     def clearance(self, angles: NDArray[np.float64]) -> Clearance: ...
     def distances(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...

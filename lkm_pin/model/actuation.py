@@ -14,6 +14,7 @@ from functools import cached_property
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import ActiveSetError
 from ..inputs import LOOP_CONSTRAINTS, format_joint_set
 
 
@@ -31,13 +32,24 @@ class Actuation:
 
     def __post_init__(self) -> None:
         n = len(self.labels)
+        try:
+            active = tuple(int(i) for i in self.active if int(i) == i)
+        except (TypeError, ValueError):
+            active = ()
         if (
-            len(self.active) != n - LOOP_CONSTRAINTS
-            or len(set(self.active)) != len(self.active)
-            or list(self.active) != sorted(self.active)
-            or not all(0 <= i < n for i in self.active)
+            len(active) != len(self.active)
+            or len(active) != n - LOOP_CONSTRAINTS
+            or len(set(active)) != len(active)
+            or list(active) != sorted(active)
+            or not all(0 <= i < n for i in active)
         ):
-            raise ValueError(f"an actuation needs {n - LOOP_CONSTRAINTS} distinct ascending joints")
+            raise ActiveSetError(
+                "active",
+                self.active,
+                f"{n - LOOP_CONSTRAINTS} distinct joint indices 0..{n - 1}, ascending "
+                "(lkm_pin.inputs.parse_active reads labels)",
+            )
+        object.__setattr__(self, "active", active)
 
     @property
     def n(self) -> int:
@@ -67,8 +79,3 @@ class Actuation:
     def name(self) -> str:
         """The active set as a string of labels, e.g. "ABCJKL"."""
         return format_joint_set(self.labels, self.active)
-
-    @cached_property
-    def passive_name(self) -> str:
-        """The passive set as a string of labels, e.g. "DEFGHI"."""
-        return format_joint_set(self.labels, self.passive)

@@ -257,10 +257,12 @@ class LoopModel:
             for i in range(self.n):
                 check_bounds(table[i], f"joint {self.labels[i]}'s limits")
             changes["limits"] = _read_only(table)
+        if link_radius is not None:
+            check_positive("link_radius", link_radius)
+        if density is not None:
+            check_positive("density", density)
         radius = self.link_radius if link_radius is None else float(link_radius)
         mass_density = self.density if density is None else float(density)
-        check_positive("link_radius", radius)
-        check_positive("density", mass_density)
         if joint_radius is not None:
             check_positive("joint_radius", joint_radius)
             changes["joint_radius"] = float(joint_radius)
