@@ -60,6 +60,8 @@ if BUILT_AGAINST != pinocchio.__version__:  # pragma: no cover - a stale build
     )
 
 #: The defaults, read from the engine; the closure tolerance is the model's.
+#: Read them, do not change them (the analyses read some at import): for other
+#: constants, build an engine of your own with ``build_engine(loop, actuation, settings)``.
 DEFAULT_SETTINGS = Settings()
 DEFAULT_SETTINGS.closure_tolerance = CLOSURE_TOLERANCE
 
