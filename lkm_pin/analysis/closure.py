@@ -454,17 +454,15 @@ def track(
             q_start,
             "a configuration within the joint limits, not " + ", ".join(violations),
         )
-    if check_interference:
-        start = engine.clearance(q0)
-        if start.distance <= 0.0:
-            near = clearance_of(loop, start.distance, (start.link1, start.link2))
-            raise InputError(
-                "q_start",
-                q_start,
-                f"an interference-free configuration (links {near.names[0]} and "
-                f"{near.names[1]} touch)",
-            )
     tracker = new_tracker(engine, q0, check_interference)
+    start = tracker.start_clearance  # infinite without interference checks
+    if start.distance <= 0.0:
+        near = clearance_of(loop, start.distance, (start.link1, start.link2))
+        raise InputError(
+            "q_start",
+            q_start,
+            f"an interference-free configuration (links {near.names[0]} and {near.names[1]} touch)",
+        )
     if tracker.start_sigma < DEFAULT_SETTINGS.track_singular_tolerance:
         raise TrackingError(
             StopReason.SINGULARITY,

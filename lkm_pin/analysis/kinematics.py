@@ -15,8 +15,8 @@ def compute_placements(
     loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], pin.SE3]:
     """(n, 3) joint positions in loop order [length] and the end-effector placement oMe."""
-    positions, oMe = engine_for(loop, actuation).placements(check_configuration(q, loop.labels))
-    return np.asarray(positions), pin.SE3(np.asarray(oMe))
+    result = engine_for(loop, actuation).placements(check_configuration(q, loop.labels))
+    return result.joint_positions, pin.SE3(result.end_effector)
 
 
 def compute_joint_positions(

@@ -127,10 +127,10 @@ def compute_loop_jacobian(
             loop. With False, an open q gives the Jacobian of the cut tree's
             ghost-minus-real twist, which depends on the cut.
     """
-    J, norm = engine_for(loop, actuation).loop_jacobian(check_configuration(q, loop.labels))
+    result = engine_for(loop, actuation).loop_jacobian(check_configuration(q, loop.labels))
     if check_closed:
-        _closed(norm)
-    return np.asarray(J)
+        _closed(result.closure_norm)
+    return result.jacobian
 
 
 def compute_closure_error_jacobian(

@@ -137,6 +137,16 @@ struct BatchResult {
   VecX sigma, closure_norm;
 };
 
+struct LoopJacobian {
+  Eigen::MatrixXd jacobian;     // 6 x n, rows (w; v_O), loop columns
+  double closure_norm = 0.0;    // the normalised closure error
+};
+
+struct Placements {
+  RowMatX joint_positions;      // (n, 3), loop order
+  Eigen::Matrix4d end_effector = Eigen::Matrix4d::Identity();  // oMe, homogeneous
+};
+
 struct BatchSolution {
   RowMatX configurations;      // NaN rows where no solution
   Eigen::VectorXi status;      // SolveStatus values
@@ -368,17 +378,14 @@ class Engine {
     return normalised_error_here();
   }
 
-  // (J (6 x n, Eq. 7), normalised closure error at angles).
-  bp::tuple loop_jacobian(const VecX& angles) {
-    Mat6x J;
-    double norm;
-    {
-      Lock lock(*this);
-      evaluate(check(angles));
-      norm = normalised_error_here();
-      J = loop_jacobian_here();
-    }
-    return bp::make_tuple(Eigen::MatrixXd(J), norm);
+  // The loop Jacobian J (6 x n, Eq. 7) and the normalised closure error at angles.
+  LoopJacobian loop_jacobian(const VecX& angles) {
+    LoopJacobian r;
+    Lock lock(*this);
+    evaluate(check(angles));
+    r.closure_norm = normalised_error_here();
+    r.jacobian = loop_jacobian_here();
+    return r;
   }
 
   // d e / d q in loop columns, (linear; angular) rows.
@@ -541,20 +548,17 @@ class Engine {
     return out;
   }
 
-  // (n, 3) joint positions and the end-effector placement (4 x 4) at angles.
-  bp::tuple placements(const VecX& angles) {
-    RowMatX positions(n(), 3);
-    Eigen::Matrix4d ee;
-    {
-      Lock lock(*this);
-      evaluate(check(angles));
-      for (int i = 0; i < n(); ++i)
-        positions.row(i) = data_.oMi[joint_ids_[i]].translation().transpose();
-      ee = pinocchio::updateFramePlacement(model_, data_, ee_frame_).toHomogeneousMatrix();
-    }
-    return bp::make_tuple(positions, ee);
+  // The (n, 3) joint positions and the end-effector placement (4 x 4) at angles.
+  Placements placements(const VecX& angles) {
+    Placements r;
+    r.joint_positions.resize(n(), 3);
+    Lock lock(*this);
+    evaluate(check(angles));
+    for (int i = 0; i < n(); ++i)
+      r.joint_positions.row(i) = data_.oMi[joint_ids_[i]].translation().transpose();
+    r.end_effector = pinocchio::updateFramePlacement(model_, data_, ee_frame_).toHomogeneousMatrix();
+    return r;
   }
-
 
   // Seconds per call of each primitive of one Newton iteration, at angles
   // (benchmarks/bench_engine.py reports them).
@@ -1109,6 +1113,7 @@ struct TrackerHandle {
   std::shared_ptr<Engine> engine;
   std::unique_ptr<Tracker> tracker;
   double start_sigma = 0.0;
+  Clearance start_clearance;  // measured at the start (infinite without interference checks)
   TrackResult run(const RowMatX& path, int first, int last) {
     if (path.cols() != engine->n() - 6 || !path.allFinite())
       throw std::invalid_argument("(T, n - 6) finite path needed");
@@ -1130,6 +1135,7 @@ std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engin
     Engine::Lock lock(*engine);
     handle->tracker.reset(new Tracker(*engine, engine->check(start), check_interference));
     handle->start_sigma = handle->tracker->sigma;
+    handle->start_clearance = handle->tracker->clearance;
   }
   return handle;
 }
@@ -1213,6 +1219,14 @@ BOOST_PYTHON_MODULE(_engine) {
       .add_property("sigma", bp::make_getter(&BatchResult::sigma, bp::return_value_policy<bp::return_by_value>()))
       .add_property("closure_norm", bp::make_getter(&BatchResult::closure_norm, bp::return_value_policy<bp::return_by_value>()));
 
+  bp::class_<LoopJacobian>("LoopJacobian", bp::no_init)
+      .add_property("jacobian", bp::make_getter(&LoopJacobian::jacobian, bp::return_value_policy<bp::return_by_value>()))
+      .def_readonly("closure_norm", &LoopJacobian::closure_norm);
+
+  bp::class_<Placements>("Placements", bp::no_init)
+      .add_property("joint_positions", bp::make_getter(&Placements::joint_positions, bp::return_value_policy<bp::return_by_value>()))
+      .add_property("end_effector", bp::make_getter(&Placements::end_effector, bp::return_value_policy<bp::return_by_value>()));
+
   bp::class_<BatchSolution>("BatchSolution", bp::no_init)
       .add_property("configurations", bp::make_getter(&BatchSolution::configurations, bp::return_value_policy<bp::return_by_value>()))
       .add_property("status", bp::make_getter(&BatchSolution::status, bp::return_value_policy<bp::return_by_value>()))
@@ -1253,6 +1267,7 @@ BOOST_PYTHON_MODULE(_engine) {
       .def("run", &TrackerHandle::run, (bp::arg("path"), bp::arg("first"), bp::arg("last")),
            "Track rows first..last-1 of a (T, n - 6) path of active angles.")
       .def_readonly("start_sigma", &TrackerHandle::start_sigma)
+      .add_property("start_clearance", bp::make_getter(&TrackerHandle::start_clearance, bp::return_value_policy<bp::return_by_value>()))
       .add_property("angles", &TrackerHandle::angles);
 
   bp::class_<Engine, std::shared_ptr<Engine>, boost::noncopyable>(
