@@ -77,9 +77,8 @@ class Twist:
         """From a float 6-vector (omega; v_O) that the twist takes over (made read-only)."""
         x.setflags(write=False)
         out = object.__new__(cls)
-        object.__setattr__(out, "angular", x[:3])
-        object.__setattr__(out, "linear", x[3:])
-        object.__setattr__(out, "length_scale", length_scale)
+        # The frozen dataclass's fields, set at once (its __setattr__ refuses).
+        out.__dict__.update(angular=x[:3], linear=x[3:], length_scale=length_scale)
         return out
 
     @classmethod

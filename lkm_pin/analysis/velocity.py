@@ -193,7 +193,7 @@ def _velocity(
                 result = single(angles, active_rates)
             except ValueError:  # not finite: the checks below say so
                 result = None
-            if result is not None and result.status == VelocityStatus.OK:
+            if result is not None and result.ok:
                 return result.values
     rates = check_active_values(
         active_rates, actuation.name, count, "active_rates", "rates", "rad/s", batch=True
@@ -215,7 +215,7 @@ def _velocity(
         return batch.values
     angles = check_configuration(q, loop.labels)
     result = single(angles, rates)
-    if result.status != VelocityStatus.OK:
+    if not result.ok:
         _raise(
             loop, actuation, angles, result.status, result.sigma, result.closure_norm, active_rates
         )

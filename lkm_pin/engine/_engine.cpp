@@ -129,6 +129,7 @@ struct VelocityResult {
   VelocityStatus status = VelocityStatus::ok;
   double sigma = 0.0;           // sigma_min / sigma_max of the normalised J_p (or a lower bound)
   double closure_norm = 0.0;    // the normalised closure error
+  bool ok() const { return status == VelocityStatus::ok; }
 };
 
 struct BatchResult {
@@ -1211,7 +1212,8 @@ BOOST_PYTHON_MODULE(_engine) {
       .add_property("values", bp::make_getter(&VelocityResult::values, bp::return_value_policy<bp::return_by_value>()))
       .def_readonly("status", &VelocityResult::status)
       .def_readonly("sigma", &VelocityResult::sigma)
-      .def_readonly("closure_norm", &VelocityResult::closure_norm);
+      .def_readonly("closure_norm", &VelocityResult::closure_norm)
+      .add_property("ok", &VelocityResult::ok);
 
   bp::class_<BatchResult>("BatchResult", bp::no_init)
       .add_property("values", bp::make_getter(&BatchResult::values, bp::return_value_policy<bp::return_by_value>()))

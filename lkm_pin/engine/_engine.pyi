@@ -67,6 +67,7 @@ class VelocityResult:
     status: VelocityStatus
     sigma: float
     closure_norm: float
+    ok: bool
 
 class BatchResult:
     values: NDArray[np.float64]
