@@ -1,27 +1,42 @@
-"""lkm-pin: lattice knots as closed-loop revolute manipulators, analysed with Pinocchio."""
+"""lkm-pin: lattice knots as closed-loop revolute manipulators, analysed with Pinocchio.
 
-from .analysis.closure import ClosureResult
-from .analysis.singularity import SingularityReport
-from .analysis.velocity import Mobility
-from .errors import (
-    ActiveSetError,
-    ClosureConditionError,
-    ClosureError,
-    InputError,
-    KnotGeometryError,
-    LKMError,
-    NotClosedError,
-    SingularActiveSetError,
-    StopReason,
-    TrackingError,
-    URDFError,
-    ViewerError,
-)
-from .knots import LatticeKnot, trefoil
-from .manipulator import KnotManipulator, load_urdf
-from .screws import Twist
+The names below are imported on first use (PEP 562), so that ``import
+lkm_pin`` and the ``lkm`` command start without loading Pinocchio: the
+command line handles Ctrl-C from its first instant, and errors come before
+the heavy imports.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: Public name -> module that defines it.
+_EXPORTS = {
+    "ClosureResult": ".analysis.closure",
+    "SingularityReport": ".analysis.singularity",
+    "Mobility": ".analysis.velocity",
+    "ActiveSetError": ".errors",
+    "ClosureConditionError": ".errors",
+    "ClosureError": ".errors",
+    "InputError": ".errors",
+    "Interrupted": ".errors",
+    "KnotGeometryError": ".errors",
+    "LKMError": ".errors",
+    "NotClosedError": ".errors",
+    "SingularActiveSetError": ".errors",
+    "StopReason": ".errors",
+    "TrackingError": ".errors",
+    "URDFError": ".errors",
+    "ViewerError": ".errors",
+    "LatticeKnot": ".knots",
+    "trefoil": ".knots",
+    "KnotManipulator": ".manipulator",
+    "load_urdf": ".manipulator",
+    "Twist": ".screws",
+}
 
 __all__ = [
     "ActiveSetError",
@@ -29,6 +44,7 @@ __all__ = [
     "ClosureError",
     "ClosureResult",
     "InputError",
+    "Interrupted",
     "KnotGeometryError",
     "KnotManipulator",
     "LKMError",
@@ -46,3 +62,40 @@ __all__ = [
     "load_urdf",
     "trefoil",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])
+
+
+if TYPE_CHECKING:
+    from .analysis.closure import ClosureResult
+    from .analysis.singularity import SingularityReport
+    from .analysis.velocity import Mobility
+    from .errors import (
+        ActiveSetError,
+        ClosureConditionError,
+        ClosureError,
+        InputError,
+        Interrupted,
+        KnotGeometryError,
+        LKMError,
+        NotClosedError,
+        SingularActiveSetError,
+        StopReason,
+        TrackingError,
+        URDFError,
+        ViewerError,
+    )
+    from .knots import LatticeKnot, trefoil
+    from .manipulator import KnotManipulator, load_urdf
+    from .screws import Twist

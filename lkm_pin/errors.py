@@ -218,3 +218,25 @@ class TrackingError(LKMError):
 
 class ViewerError(LKMError):
     """The Meshcat server or the browser could not be started or reached."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during a long computation, with what was finished before it.
+
+    A :class:`KeyboardInterrupt`, so that code which stops on Ctrl-C still
+    stops; code that wants the partial result catches this class.
+
+    Attributes:
+        done: Items finished (tracked path rows, workspace samples).
+        total: Items asked for.
+        partial: The result of the finished items: the (done, n) configurations
+            of a track, the :class:`~lkm_pin.analysis.workspace.WorkspaceResult`
+            of the samples finished.
+    """
+
+    def __init__(self, what: str, done: int, total: int, partial: object) -> None:
+        super().__init__(f"interrupted after {done} of {total} {what}")
+        self.what = what
+        self.done = done
+        self.total = total
+        self.partial = partial

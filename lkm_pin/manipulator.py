@@ -29,6 +29,7 @@ from .analysis.singularity import SingularityReport
 from .analysis.velocity import Mobility
 from .analysis.workspace import WorkspaceResult
 from .errors import InputError, InterferenceError, URDFError
+from .files import write_text
 from .inputs import (
     LOOP_CONSTRAINTS,
     JointSpec,
@@ -189,16 +190,7 @@ class KnotManipulator:
         """Write :meth:`to_urdf` to a file (whole or not at all) and return its path."""
         if not isinstance(path, (str, Path)):
             raise InputError("path", path, "a file path (str or pathlib.Path)")
-        target = Path(path)
-        text = self.to_urdf(cut)
-        partial = target.with_name(f".{target.name}.partial")
-        try:
-            partial.write_text(text)
-            partial.replace(target)
-        except OSError as exc:
-            partial.unlink(missing_ok=True)
-            raise InputError("path", str(path), f"a writable file path ({exc.strerror})") from None
-        return target
+        return write_text(path, self.to_urdf(cut))
 
     # ------------------------------------------------------------------ options
 

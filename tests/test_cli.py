@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin.cli import PROGRESS_ROWS, main
+from lkm_pin.cli import main
+from lkm_pin.cli.commands import PROGRESS_ROWS
 from lkm_pin.view import find_chromium
 from reference import paper_jacobian
 

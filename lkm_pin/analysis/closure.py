@@ -54,7 +54,7 @@ from ..engine import (
     engine_for,
     new_tracker,
 )
-from ..errors import ClosureError, InputError, StopReason, TrackingError
+from ..errors import ClosureError, InputError, Interrupted, StopReason, TrackingError
 from ..inputs import (
     as_real_array,
     check_active_values,
@@ -431,6 +431,8 @@ def track(
             carries the step index, the smallest singular value, the
             configurations tracked so far, the furthest configuration reached
             and, for an interference, the two links.
+        Interrupted: On Ctrl-C, seen between chunks of :data:`TRACK_CHUNK`
+            rows (a few ms each), with the rows tracked so far as ``.partial``.
     """
     path = _check_path(actuation, active_path)
     check_interference = check_flag("check_interference", check_interference)
@@ -476,30 +478,46 @@ def track(
     out[0] = q0
     chunk = PROGRESS_CHUNK if progress is not None else TRACK_CHUNK
     first = 1
-    while first < len(path):
-        last = min(len(path), first + chunk)
-        result = tracker.run(path, first, last)
-        out[first : first + result.rows] = result.configurations
-        if progress is not None:
-            for t in range(first, first + result.rows):
-                progress(t, len(path) - 1)
-        if result.stopped:
-            stop = first + result.rows
-            links = None
-            if result.reason == EngineStop.INTERFERENCE:
-                c = result.clearance
-                links = clearance_of(loop, c.distance, (c.link1, c.link2)).names
-            raise TrackingError(
-                _REASONS[result.reason],
-                describe_stop(loop, result),
-                stop,
-                result.sigma,
-                out[:stop].copy(),
-                np.asarray(result.last_configuration),
-                links,
-            )
-        first = last
+    try:
+        while first < len(path):
+            last = min(len(path), first + chunk)
+            result = tracker.run(path, first, last)
+            first = _take(loop, result, out, first, last, len(path), progress)
+    except KeyboardInterrupt:  # between chunks: the rows before `first` are done
+        raise Interrupted("path rows", first, len(path), out[:first].copy()) from None
     return out
+
+
+def _take(
+    loop: LoopModel,
+    result: TrackResult,
+    out: NDArray[np.float64],
+    first: int,
+    last: int,
+    rows: int,
+    progress: Callable[[int, int], None] | None,
+) -> int:
+    """Store a chunk's rows; raise its stop, if any; return the next row to track."""
+    out[first : first + result.rows] = result.configurations
+    if progress is not None:
+        for t in range(first, first + result.rows):
+            progress(t, rows - 1)
+    if result.stopped:
+        stop = first + result.rows
+        links = None
+        if result.reason == EngineStop.INTERFERENCE:
+            c = result.clearance
+            links = clearance_of(loop, c.distance, (c.link1, c.link2)).names
+        raise TrackingError(
+            _REASONS[result.reason],
+            describe_stop(loop, result),
+            stop,
+            result.sigma,
+            out[:stop].copy(),
+            np.asarray(result.last_configuration),
+            links,
+        )
+    return last
 
 
 #: Amplitudes [rad] of the demonstration loop, per active joint in ascending order.

@@ -25,7 +25,7 @@ import math
 import threading
 from collections import Counter
 from collections.abc import Callable, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,7 +33,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..errors import InputError, LKMError, StopReason, TrackingError
+from ..errors import InputError, Interrupted, LKMError, StopReason, TrackingError
+from ..files import atomic_path
 from ..inputs import as_real_array, check_count, check_flag
 from ..model import Actuation, LoopModel
 from ..progress import ProgressBar
@@ -151,14 +152,17 @@ def _work(
 ) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
     """In a worker: track home -> each sample, on a loop model of the worker's own."""
     loop, actuation = _loop_from(urdf)
-    return _track_samples(loop, actuation, samples, check_interference)
+    return _track_samples(loop, actuation, samples, check_interference, [])
 
 
 def _track_samples(
-    loop: LoopModel, actuation: Actuation, samples: NDArray[np.float64], check_interference: bool
+    loop: LoopModel,
+    actuation: Actuation,
+    samples: NDArray[np.float64],
+    check_interference: bool,
+    out: list[tuple[StopReason | None, NDArray[np.float64] | None]],
 ) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
-    """Track home -> each sample; (None, q) if reached, (reason, None) if not."""
-    out: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
+    """Track home -> each sample, appending (None, q) if reached, (reason, None) if not."""
     for target in samples:
         rows = max(2, math.ceil(float(np.abs(target).max()) / STEP) + 1)
         path = np.linspace(0.0, 1.0, rows)[:, None] * target[None, :]
@@ -196,6 +200,13 @@ def sample(
         check_interference: Reject samples whose path makes two links touch.
         progress: True or False to force a progress bar on stderr, a callback
             progress(done, total), or None for a bar from 1000 samples.
+
+    Raises:
+        InputError: For a bad argument (each is checked before any work).
+        Interrupted: On Ctrl-C, with the result of the samples finished (the
+            first ``done`` of the draw) as ``.partial``; queued chunks are
+            cancelled (an executor's running chunks are the executor's to stop:
+            :func:`lkm_pin.workers.stop_pool`).
     """
     n = check_count("n", n, 1, "a positive number of samples")
     seed = check_count("seed", seed, 0, "a whole number >= 0")
@@ -209,8 +220,12 @@ def sample(
     if spread.shape not in ((), (count,)):
         spread = np.full(0, np.nan)
     half = np.broadcast_to(spread, (count,)).copy() if spread.size else np.full(count, np.nan)
-    if not (np.isfinite(half).all() and (half > 0).all()):
-        raise InputError("active_range", active_range, "positive finite half-widths [rad]")
+    if not (np.isfinite(half).all() and (half > 0).all() and (half <= math.pi).all()):
+        raise InputError(
+            "active_range",
+            active_range,
+            "half-widths in (0, pi] [rad] (a wider box only repeats joint angles)",
+        )
     if limits is not None:
         table = as_real_array(limits)
         if table.shape != (loop.n, 2):
@@ -223,18 +238,26 @@ def sample(
     chunks = [targets[i : i + CHUNK] for i in range(0, n, CHUNK)]
     report = _progress_callback(progress, n)
     results: list[tuple[StopReason | None, NDArray[np.float64] | None]] = []
-    if executor is None:
-        for chunk in chunks:
-            results += _track_samples(loop, actuation, chunk, check_interference)
-            if report:
-                report(len(results), n)
-    else:
-        urdf = loop.to_urdf(actuation.active)  # what the workers build their loop model from
-        futures = [executor.submit(_work, urdf, chunk, check_interference) for chunk in chunks]
-        for future in futures:  # in submission order: deterministic
-            results += future.result()
-            if report:
-                report(len(results), n)
+    futures: list[Future[list[tuple[StopReason | None, NDArray[np.float64] | None]]]] = []
+    try:
+        if executor is None:
+            for chunk in chunks:
+                _track_samples(loop, actuation, chunk, check_interference, results)
+                if report:
+                    report(len(results), n)
+        else:
+            urdf = loop.to_urdf(actuation.active)  # what the workers build their loop model from
+            futures = [executor.submit(_work, urdf, chunk, check_interference) for chunk in chunks]
+            for future in futures:  # in submission order: deterministic
+                results += future.result()
+                if report:
+                    report(len(results), n)
+    except KeyboardInterrupt:
+        for future in futures:
+            future.cancel()
+        done = len(results)  # the first `done` samples, in draw order
+        partial = _collect(loop, actuation, targets[:done], results, half, check_interference)
+        raise Interrupted("samples", done, n, partial) from None
     return _collect(loop, actuation, targets, results, half, check_interference)
 
 
@@ -315,7 +338,10 @@ def rotation_angles(
 def plot(
     result: WorkspaceResult, loop: LoopModel, actuation: Actuation, output: str | Path
 ) -> Path:
-    """Write a PNG: the position cloud's three projections and the rotation-angle histogram."""
+    """Write the plot (PNG, PDF or SVG by the file's suffix; whole or not at all).
+
+    Its panels: the position cloud's three projections and the rotation-angle histogram.
+    """
     try:
         import matplotlib
 
@@ -349,6 +375,9 @@ def plot(
     )
     figure.tight_layout()
     target = Path(output)
-    figure.savefig(target, dpi=110)
-    plt.close(figure)
+    try:
+        with atomic_path(target, "output") as partial:
+            figure.savefig(partial, dpi=110, format=target.suffix.lstrip(".").lower() or "png")
+    finally:
+        plt.close(figure)
     return target

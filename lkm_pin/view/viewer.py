@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 from pinocchio.visualize import MeshcatVisualizer
 
 from ..errors import InputError, ViewerError
+from ..files import atomic_path
 from ..inputs import as_real_array
 
 if TYPE_CHECKING:
@@ -98,8 +99,10 @@ class _Server:
         # The server logs every websocket to stderr: a file, so that no pipe fills up.
         self._log = tempfile.TemporaryFile(mode="w+")
         try:
+            # A session of its own: a Ctrl-C in the terminal is the owner's to handle
+            # (it stops the server); the server's watchdog covers an owner killed outright.
             self.process = subprocess.Popen(
-                args, stdout=subprocess.PIPE, stderr=self._log, text=True
+                args, stdout=subprocess.PIPE, stderr=self._log, text=True, start_new_session=True
             )
         except OSError as exc:
             raise ViewerError(
@@ -110,13 +113,20 @@ class _Server:
         self._started = False
         self._lines: queue.Queue[str | None] = queue.Queue()
         threading.Thread(target=self._pump, daemon=True).start()
+        try:
+            self._wait_for_urls(timeout)
+        except BaseException:  # a failure or a Ctrl-C during start-up: no server left behind
+            self.stop()
+            raise
+        self._started = True
+
+    def _wait_for_urls(self, timeout: float) -> None:
         lines: dict[str, str] = {}
         deadline = time.monotonic() + timeout
         while "web_url" not in lines:
             try:
                 line = self._lines.get(timeout=max(0.0, deadline - time.monotonic()))
             except queue.Empty:
-                self.stop()
                 raise ViewerError(
                     f"the Meshcat server did not start within {timeout:g} s"
                 ) from None
@@ -131,13 +141,11 @@ class _Server:
                 )
             line = line.strip()
             if line.startswith("error="):
-                self.stop()
                 raise ViewerError(line[len("error=") :])
             if "=" in line:
                 key, value = line.split("=", 1)
                 lines[key] = value
         self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
-        self._started = True
 
     def _pump(self) -> None:
         with contextlib.suppress(ValueError, OSError):
@@ -154,6 +162,8 @@ class _Server:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
+        if self.process.stdout is not None:
+            self.process.stdout.close()
         self._log.close()
 
 
@@ -371,8 +381,16 @@ class Viewer:
         else:
             _check_server(zmq_url, SERVER_TIMEOUT)
             self._finalizer = weakref.finalize(self, lambda: None)
+        try:
+            self._build(zmq_url, axes, labels)
+        except BaseException:  # a failure or a Ctrl-C while the scene is built: stop the server
+            self._finalizer()
+            raise
+
+    def _build(self, zmq_url: str, axes: bool, labels: bool) -> None:
         with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
             self.meshcat = meshcat.Visualizer(zmq_url=zmq_url)
+        robot = self.robot
         model = robot.model
         # The URDF's visual geometry (sticks, red and grey joint spheres); the collision
         # model is the loop model's own capsules.
@@ -635,26 +653,32 @@ def snapshot(
         ViewerError: If Chromium is missing, fails, or writes no image.
     """
     target = Path(output).resolve()
+    for name, pixels in (("width", width), ("height", height)):
+        if isinstance(pixels, bool) or not isinstance(pixels, int) or not 16 <= pixels <= 8192:
+            raise InputError(name, pixels, "a whole number of pixels from 16 to 8192")
     browser = chromium or find_chromium()
-    with tempfile.TemporaryDirectory(prefix="lkm-chromium-") as profile:
+    with (
+        tempfile.TemporaryDirectory(prefix="lkm-chromium-") as profile,
+        atomic_path(target, "output") as partial,
+    ):
         args = [
             browser,
             *CHROMIUM_FLAGS,
             f"--user-data-dir={profile}",
             f"--window-size={width},{height}",
             f"--virtual-time-budget={budget_ms}",
-            f"--screenshot={target}",
+            f"--screenshot={partial}",
             viewer.url,
         ]
         try:
             done = subprocess.run(args, capture_output=True, text=True, timeout=120, check=False)
         except (OSError, subprocess.TimeoutExpired) as exc:
             raise ViewerError(f"Chromium could not take the screenshot: {exc}") from None
-    if done.returncode != 0 or not target.is_file():
-        raise ViewerError(
-            f"Chromium exited with status {done.returncode} and wrote no image: "
-            f"{done.stderr.strip()[-400:]}"
-        )
+        if done.returncode != 0 or partial.stat().st_size == 0:
+            raise ViewerError(
+                f"Chromium exited with status {done.returncode} and wrote no image: "
+                + " ".join(done.stderr.split())[-400:]
+            )
     return target
 
 

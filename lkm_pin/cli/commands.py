@@ -1,4 +1,7 @@
-"""The ``lkm`` command line: parse arguments, call the library, print.
+"""The ``lkm`` subcommands: parse arguments, call the library, print.
+
+:mod:`lkm_pin.cli` runs them under the command line's contract (exit codes,
+one-line errors, Ctrl-C); this module holds what each command does.
 
 Subcommands:
 
@@ -18,11 +21,9 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
-import contextlib
 import io
 import json
 import math
-import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -31,18 +32,21 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import __version__
-from .analysis.closure import assembly_modes, solve
-from .analysis.workspace import plot as plot_workspace
-from .errors import InputError, LKMError, TrackingError
-from .knots import trefoil
-from .manipulator import KnotManipulator, load_urdf
-from .paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
-from .progress import ProgressBar
-from .screws import Twist
+from .. import __version__
+from ..analysis.closure import assembly_modes, solve
+from ..analysis.workspace import plot as plot_workspace
+from ..errors import InputError, Interrupted, TrackingError
+from ..files import check_suffix, check_writable, write_text
+from ..knots import trefoil
+from ..manipulator import KnotManipulator, load_urdf
+from ..paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
+from ..progress import ProgressBar
+from ..screws import Twist
+from .contract import EXIT_STOPPED, OneLineParser, interrupt_status, interrupt_words
 
 if TYPE_CHECKING:
-    from .view import Viewer
+    from ..analysis.workspace import WorkspaceResult
+    from ..view import Viewer
 
 #: Printed as 0: values below this (relative to the largest printed with them).
 PRINT_ZERO = 1e-9
@@ -98,7 +102,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
                 args.knot,
                 f"no {', '.join(lengths)} with it (the lengths size the paper's trefoil)",
             )
-        from .knots import catalog
+        from ..knots import catalog
 
         return KnotManipulator(
             catalog.get(args.knot), active=args.active, cut=args.cut, link_radius=link_radius
@@ -290,22 +294,32 @@ def _is_number(text: str) -> bool:
     return True
 
 
+#: Formats the workspace plot can be written in.
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
 #: Paths at least this long get a progress bar (unless --no-progress).
 PROGRESS_ROWS = 500
 
 
 def cmd_track(args: argparse.Namespace) -> int:
     """Track a path of active angles and write the configurations as CSV or JSON."""
-    _check_writable(args.output if args.output != "-" else None, "-o")
+    if args.output not in (None, "-"):
+        check_writable(args.output, "-o")
     robot = _robot_from_args(args)
     path = _read_path(robot, args.path, args.rows, args.to)
     progress = None if args.no_progress or len(path) < PROGRESS_ROWS else ProgressBar("tracking")
+    stopped = ""
     try:
         configurations = robot.track(path, progress=progress)
         status = 0
     except TrackingError as exc:
         print(f"lkm track: {exc}", file=sys.stderr)
-        configurations, status = np.asarray(exc.configurations), 3
+        configurations, status = np.asarray(exc.configurations), EXIT_STOPPED
+    except Interrupted as exc:  # keep the rows tracked so far
+        if progress is not None:
+            print(file=sys.stderr)
+        configurations, status = np.asarray(exc.partial), interrupt_status()
+        stopped = f"{interrupt_words()} after {exc.done} of {exc.total} path rows; "
     if args.format == "json":
         text = (
             json.dumps(
@@ -325,23 +339,16 @@ def cmd_track(args: argparse.Namespace) -> int:
         text = out.getvalue()
     if args.output in (None, "-"):
         sys.stdout.write(text)
+        sys.stdout.flush()
+        if stopped:
+            print(f"lkm track: {stopped}wrote them to stdout", file=sys.stderr)
     else:
-        _write(args.output, text)
-        print(f"wrote {len(configurations)} configurations to {args.output}", file=sys.stderr)
+        write_text(args.output, text, "-o")
+        print(
+            f"lkm track: {stopped}wrote {len(configurations)} configurations to {args.output}",
+            file=sys.stderr,
+        )
     return status
-
-
-def _write(path: str, text: str) -> None:
-    try:
-        Path(path).write_text(text)
-    except OSError as exc:
-        raise InputError("-o", path, f"a writable file path ({exc.strerror})") from None
-
-
-def _check_writable(path: str | None, option: str) -> None:
-    """Fail before a long computation if its output file cannot be written."""
-    if path is not None and not Path(path).resolve().parent.is_dir():
-        raise InputError(option, path, "a file in an existing directory")
 
 
 def cmd_singular(args: argparse.Namespace) -> int:
@@ -365,11 +372,14 @@ def cmd_singular(args: argparse.Namespace) -> int:
 
 
 def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
-    from .view import Viewer
+    from ..view import Viewer
 
     if args.port is not None and not 1 <= args.port <= 65535:
         raise InputError("--port", args.port, "a TCP port 1..65535")
     robot = _robot_from_args(args)
+    q = getattr(args, "q", None)
+    if q is not None:
+        _check_closed(robot, q)
     viewer = Viewer(
         robot,
         zmq_url=args.zmq_url,
@@ -381,14 +391,34 @@ def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
     return robot, viewer
 
 
+def _check_closed(robot: KnotManipulator, q: Sequence[float]) -> None:
+    """Refuse to show a configuration that is not closed (nothing would say it is open)."""
+    from ..model import CLOSURE_TOLERANCE
+
+    error = robot.closure_error_norm(q)
+    if not error <= CLOSURE_TOLERANCE:
+        raise InputError(
+            "--q",
+            " ".join(f"{x:g}" for x in q),
+            f"a closed configuration (its closure error is {error:.3g} > {CLOSURE_TOLERANCE:g}; "
+            "lkm solve gives closed ones)",
+        )
+
+
+#: Largest snapshot width and height [pixels].
+MAX_PIXELS = 8192
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """Serve the manipulator in a Meshcat scene until Ctrl-C."""
-    from .view import wait_forever
+    from ..view import wait_forever
 
     robot, viewer = _viewer_for(args)
     with viewer:
+        if args.q is not None:
+            viewer.show(args.q)
         if args.twist:
-            viewer.show_twist(_twist(robot, args.twist))
+            viewer.show_twist(_twist(robot, args.twist, args.q))
         note = ""
         if args.animate:
             path = robot.track(robot.demo_path(args.rows))
@@ -403,9 +433,13 @@ def cmd_view(args: argparse.Namespace) -> int:
 
 def cmd_snapshot(args: argparse.Namespace) -> int:
     """Render the scene to a PNG with headless Chromium."""
-    from .view import snapshot
+    from ..view import snapshot
 
-    _check_writable(args.output, "output")
+    check_suffix(args.output, (".png",), "output")
+    check_writable(args.output, "output")
+    for option, pixels in (("--width", args.width), ("--height", args.height)):
+        if not 16 <= pixels <= MAX_PIXELS:
+            raise InputError(option, pixels, f"a size in pixels from 16 to {MAX_PIXELS}")
     robot, viewer = _viewer_for(args)
     with viewer:
         if args.q is not None:
@@ -443,14 +477,18 @@ def _workspace_limits(
 
 def cmd_workspace(args: argparse.Namespace) -> int:
     """Sample the end-effector workspace, print the summary, write the plot."""
-    from concurrent.futures import ProcessPoolExecutor
+    from ..workers import check_workers, process_pool, stop_pool
 
-    _check_writable(args.plot, "--plot")
+    if args.plot:
+        check_suffix(args.plot, PLOT_SUFFIXES, "--plot")
+        check_writable(args.plot, "--plot")
+    workers = check_workers(args.workers, "--workers")
     robot = _robot_from_args(args)
     limits = _workspace_limits(robot, args.limit, args.joint_limit)
     progress = False if args.no_progress else None
-    with contextlib.ExitStack() as stack:
-        pool = stack.enter_context(ProcessPoolExecutor(args.workers)) if args.workers > 1 else None
+    interrupted: Interrupted | None = None
+    pool = process_pool(workers) if workers > 1 else None
+    try:
         result = robot.sample_workspace(
             args.samples,
             args.range,
@@ -460,6 +498,14 @@ def cmd_workspace(args: argparse.Namespace) -> int:
             not args.no_interference,
             progress,
         )
+    except Interrupted as exc:  # summarise the samples finished
+        interrupted = exc
+        result = cast("WorkspaceResult", exc.partial)
+    finally:
+        if pool is not None:
+            stop_pool(pool)  # at once: queued chunks cancelled, running ones ended
+    if interrupted is not None and not args.no_progress:
+        print(file=sys.stderr)
     limit_text = "none" if args.limit is None else f"+-{args.limit:g} rad on every joint"
     if args.joint_limit:
         limit_text += ("; " if args.limit is not None else ", except ") + ", ".join(
@@ -469,12 +515,19 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     print(result.summary)
     if args.plot:
         print(f"wrote {plot_workspace(result, robot.loop, robot.actuation, args.plot)}")
+    if interrupted is not None:
+        print(
+            f"lkm workspace: {interrupt_words()} after {interrupted.done} of "
+            f"{interrupted.total} samples (the figures above are of those)",
+            file=sys.stderr,
+        )
+        return interrupt_status()
     return 0
 
 
 def cmd_knots(args: argparse.Namespace) -> int:
     """List the catalogue: sticks, knot type, mobility."""
-    from .knots import catalog
+    from ..knots import catalog
 
     print(f"{'name':<16}{'sticks':>7}  {'type':<16}{'mobility':>10}  source")
     for name in catalog.names():
@@ -500,7 +553,7 @@ def _read_vertices(spec: str) -> np.ndarray:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     """Identify the knot type of a lattice polygon given by its vertices."""
-    from .knots import LatticeKnot
+    from ..knots import LatticeKnot
 
     knot = LatticeKnot.from_vertices(_read_vertices(args.file), name=Path(args.file).stem)
     kind = knot.knot_type()
@@ -532,10 +585,11 @@ def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``lkm``."""
-    parser = argparse.ArgumentParser(
-        prog="lkm", description="Lattice knot manipulators with Pinocchio."
-    )
+    parser = OneLineParser(prog="lkm", description="Lattice knot manipulators with Pinocchio.")
     parser.add_argument("--version", action="version", version=f"lkm-pin {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="print the traceback of an error (anywhere)"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     report = sub.add_parser("report", help="the paper's Cases 1-3, computed vs printed")
@@ -592,6 +646,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_knot_options(view)
     _add_viewer_options(view)
     view.add_argument(
+        "--q", type=float, nargs="+", default=None, help="a closed configuration to show"
+    )
+    view.add_argument(
         "--animate", action="store_true", help="play a tracked demonstration loop of active motion"
     )
     view.add_argument("--rows", type=int, default=120, help="configurations of the animation")
@@ -621,8 +678,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ws.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
     ws.add_argument("--seed", type=int, default=0)
-    ws.add_argument("--workers", type=int, default=1, help="processes (a process pool if > 1)")
-    ws.add_argument("--plot", default=None, help="write the plot (PNG) here")
+    ws.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="processes (a process pool if > 1; at most the cores available)",
+    )
+    ws.add_argument("--plot", default=None, help="write the plot here (.png, .pdf or .svg)")
     ws.add_argument("--no-interference", action="store_true", help="do not check link interference")
     ws.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_knot_options(ws)
@@ -639,22 +701,3 @@ def build_parser() -> argparse.ArgumentParser:
     _add_knot_options(info)
     info.set_defaults(func=cmd_info)
     return parser
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``lkm``; returns the exit status (2 on bad input)."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except LKMError as exc:
-        print(f"lkm {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # output piped into a reader that stopped early (| head)
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -1,0 +1,96 @@
+"""The ``lkm`` command line (see :mod:`lkm_pin.cli.contract` for its exit codes).
+
+Only the standard library is imported here; the subcommands and the library
+are imported inside :func:`main`, under its handling of Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Sequence
+
+from .contract import (
+    EXIT_INTERNAL,
+    EXIT_OK,
+    EXIT_PIPE,
+    EXIT_USAGE,
+    SERVING_COMMANDS,
+    Signals,
+    UsageError,
+    command_word,
+    debug_requested,
+    hold_signals,
+    interrupt_status,
+    interrupt_words,
+    on_terminate,
+    release_signals,
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``lkm``; returns the exit status (see :mod:`lkm_pin.cli.contract`)."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    word = command_word(args)
+    name = [f"lkm {word}" if word else "lkm"]  # the command's name once parsed
+    try:
+        return _run(args, name)
+    except KeyboardInterrupt:  # wherever it landed, including in _run's own handlers
+        held = hold_signals()
+        try:
+            if word in SERVING_COMMANDS and Signals.received == signal.SIGINT:
+                return EXIT_OK
+            print(f"{name[0]}: {interrupt_words()}", file=sys.stderr)
+            return interrupt_status()
+        finally:
+            release_signals(held)
+
+
+def _run(argv: list[str], name: list[str]) -> int:
+    debug = debug_requested(argv)
+    Signals.received = signal.SIGINT
+    previous = None
+    try:
+        with contextlib.suppress(ValueError):  # ValueError: not the main thread
+            previous = signal.signal(signal.SIGTERM, on_terminate)
+        from .commands import build_parser
+
+        args = build_parser().parse_args([a for a in argv if a != "--debug"])
+        name[0] = f"lkm {args.command}"
+        return int(args.func(args))
+    except UsageError as exc:
+        print(f"{exc.prog}: error: {exc} (see {exc.prog} --help)", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # output piped into a reader that stopped early (| head)
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_PIPE
+    except Exception as exc:
+        from ..errors import LKMError
+
+        if debug:
+            traceback.print_exc()
+        if isinstance(exc, LKMError):
+            print(f"{name[0]}: error: {one_line(exc)}", file=sys.stderr)
+            return EXIT_USAGE
+        print(
+            f"{name[0]}: internal error: {type(exc).__name__}: {one_line(exc)} "
+            "(run with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
