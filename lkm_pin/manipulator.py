@@ -430,6 +430,12 @@ class KnotManipulator:
         """Every active set whose J_p is invertible at the closed q (lexicographic order)."""
         return velocity.admissible_active_sets(self.loop, self.actuation, q, limit)
 
+    def count_admissible_active_sets(
+        self, q: ArrayLike | None = None, samples: int = velocity.COUNT_SAMPLES, seed: int = 0
+    ) -> velocity.AdmissibleCount:
+        """How many active sets are admissible at q: exact, or estimated for large knots."""
+        return velocity.count_admissible_active_sets(self.loop, self.actuation, q, samples, seed)
+
     def singularity(self, q: ArrayLike | None = None) -> SingularityReport:
         """Singular values of J_p and of the loop Jacobian at q."""
         return singularity.compute_singularity(self.loop, self.actuation, q)

@@ -143,7 +143,7 @@ def test_figure_eight_manipulator_has_mobility_eight():
 def test_grown_knots_keep_their_type(sticks):
     """Growth by corner moves keeps the trefoil a trefoil."""
     grown = catalog.grow(lkm_pin.trefoil(), sticks, seed=sticks)
-    assert grown.n in (sticks, sticks + 1)
+    assert grown.n == sticks
     assert grown.knot_type().name == "3_1"
 
 

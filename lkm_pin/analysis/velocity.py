@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -373,6 +374,126 @@ def admissible_active_sets(
     string of labels such as "ABCJKL", in lexicographic order.
     """
     return admissible_sets_of_jacobian(loop, compute_loop_jacobian(loop, actuation, q), limit)
+
+
+#: Sets drawn by :func:`count_admissible_active_sets` when there are too many to enumerate.
+COUNT_SAMPLES = 20_000
+#: Admissible sets a count shows as examples.
+COUNT_EXAMPLES = 8
+
+
+@dataclass(frozen=True)
+class AdmissibleCount:
+    """How many of the C(n, 6) candidate active sets are admissible (J_p invertible).
+
+    Attributes:
+        candidates: C(n, 6), the sets of n - 6 active joints.
+        count: The number admissible: exact, or the estimate rounded.
+        exact: Whether ``count`` is exact.
+        low: Lower end of the 95 % interval of an estimate (``count`` when exact).
+        high: Upper end of that interval (``count`` when exact).
+        drawn: Sets drawn for an estimate (0 when exact).
+        method: How the count was obtained, in words.
+        examples: Some admissible sets (the first in lexicographic order when
+            exact; drawn ones, sorted, for an estimate).
+    """
+
+    candidates: int
+    count: int
+    exact: bool
+    low: int
+    high: int
+    drawn: int
+    method: str
+    examples: tuple[str, ...]
+
+    def __str__(self) -> str:
+        if self.exact:
+            head = f"{self.count} of the {self.candidates} candidates"
+        else:
+            head = (
+                f"about {self.count} of the {self.candidates} candidates, "
+                f"95 % interval {self.low}..{self.high}"
+            )
+        shown: list[str] = []
+        for example in self.examples:  # as many as fit on a readable line
+            if shown and sum(len(x) + 2 for x in (*shown, example)) > EXAMPLES_WIDTH:
+                break
+            shown.append(example)
+        tail = (", e.g. " + ", ".join(shown)) if shown else ""
+        return f"{head} ({self.method}){tail}"
+
+
+#: Characters of examples an AdmissibleCount prints at most (at least one is printed).
+EXAMPLES_WIDTH = 100
+
+
+def count_admissible_active_sets(
+    loop: LoopModel,
+    actuation: Actuation,
+    q: ArrayLike | None = None,
+    samples: int = COUNT_SAMPLES,
+    seed: int = 0,
+) -> AdmissibleCount:
+    """Count the admissible active sets at a closed q, for any size of knot.
+
+    * If the loop Jacobian has rank < 6 at q, no six of its columns are
+      independent: the count is 0, exactly, without looking at any set.
+    * If C(n, 6) <= :data:`MAX_ACTIVE_SET_CANDIDATES`, every candidate is
+      tested (:func:`admissible_active_sets`): exact.
+    * Otherwise ``samples`` passive sets are drawn uniformly (seeded) and
+      tested the same way; the count is the admissible fraction times C(n, 6),
+      with a 95 % Wilson score interval. Enumerating is what is too slow then:
+      C(48, 6) = 12271512 sets at about 18 us each is nearly 4 minutes.
+    """
+    samples = check_count("samples", samples, 1, "a positive number of sets to draw")
+    seed = check_count("seed", seed, 0, "a whole number >= 0")
+    jacobian = compute_loop_jacobian(loop, actuation, q)
+    n = loop.n
+    candidates = math.comb(n, LOOP_CONSTRAINTS)
+    scaled = normalise_lengths(jacobian, loop.scale)
+    sigma = np.linalg.svd(scaled, compute_uv=False)
+    rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    if rank < LOOP_CONSTRAINTS:
+        method = f"exact: the loop Jacobian has rank {rank} < 6 here, so no J_p is invertible"
+        return AdmissibleCount(candidates, 0, True, 0, 0, 0, method, ())
+    if candidates <= MAX_ACTIVE_SET_CANDIDATES:
+        sets = admissible_sets_of_jacobian(loop, jacobian)
+        method = "exact: every candidate tested"
+        examples = tuple(sets[:COUNT_EXAMPLES])
+        return AdmissibleCount(
+            candidates, len(sets), True, len(sets), len(sets), 0, method, examples
+        )
+    rng = np.random.default_rng(seed)
+    passive = np.sort(rng.random((samples, n)).argsort(axis=1)[:, :LOOP_CONSTRAINTS], axis=1)
+    blocks = scaled[:, passive].transpose(1, 0, 2)  # (samples, 6, 6)
+    values = np.linalg.svd(blocks, compute_uv=False)
+    admissible = values[:, -1] > SINGULAR_TOLERANCE * values[:, 0]
+    hits = int(admissible.sum())
+    p, z = hits / samples, 1.959963984540054
+    centre = (p + z * z / (2 * samples)) / (1 + z * z / samples)
+    half = z * math.sqrt(p * (1 - p) / samples + z * z / (4 * samples * samples))
+    half /= 1 + z * z / samples
+    found = sorted(
+        {
+            format_joint_set(loop.labels, set(range(n)) - set(row.tolist()))
+            for row in passive[admissible][: 4 * COUNT_EXAMPLES]
+        }
+    )
+    method = (
+        f"estimated from {samples} sets drawn uniformly (seed {seed}): enumerating more "
+        f"than {MAX_ACTIVE_SET_CANDIDATES} candidates is too slow"
+    )
+    return AdmissibleCount(
+        candidates,
+        round(p * candidates),
+        False,
+        math.floor(max(0.0, centre - half) * candidates),
+        math.ceil(min(1.0, centre + half) * candidates),
+        samples,
+        method,
+        tuple(found[:COUNT_EXAMPLES]),
+    )
 
 
 def default_active_set(loop: LoopModel) -> tuple[int, ...]:

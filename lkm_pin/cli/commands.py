@@ -24,6 +24,7 @@ import argparse
 import io
 import json
 import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -213,12 +214,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     print("loop Jacobian at home, columns A..L, rows (w; v_O):")
     with np.printoptions(suppress=True, linewidth=160, precision=6):
         print(_cleaned(robot.loop_jacobian()))
-    sets = robot.admissible_active_sets()
-    candidates = math.comb(robot.n, 6)
-    print(
-        f"admissible active sets at home: {len(sets)} of the {candidates} candidates, e.g. "
-        + ", ".join(sets[:8])
-    )
+    print(f"admissible active sets at home: {robot.count_admissible_active_sets()}")
     return 0
 
 
@@ -269,29 +265,57 @@ def _read_path(
 
 
 def _read_table(path: Path, key: str, option: str, expected: str) -> np.ndarray:
-    """Rows of numbers from CSV (optional header, # comments) or JSON (a list or {key: list})."""
+    """Rows of numbers from CSV (optional header, # comments) or JSON (a list or {key: list}).
+
+    CSV cells are decimal numbers as written by people and programs (``1.5``,
+    ``-2e-3``); Python-only spellings such as ``1_0`` are refused, as is a
+    table that is not rows of equal length.
+    """
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(option, str(path), f"a readable text file ({exc})") from None
-    try:
-        if path.suffix.lower() == ".json":
+    if path.suffix.lower() == ".json":
+        try:
             data = json.loads(text)
-            return np.asarray(data[key] if isinstance(data, dict) else data, dtype=float)
+        except RecursionError:
+            raise InputError(option, str(path), f"{expected} (the JSON nests too deeply)") from None
+        except json.JSONDecodeError as exc:
+            raise InputError(option, str(path), f"{expected} (not JSON: {exc})") from None
+        if isinstance(data, dict):
+            if key not in data:
+                raise InputError(option, str(path), f'{expected}, or {{"{key}": rows}}')
+            data = data[key]
+        rows = data if isinstance(data, list) and all(isinstance(r, list) for r in data) else None
+        if not rows or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for r in rows for x in r
+        ):
+            raise InputError(option, str(path), f"{expected}: a JSON list of lists of numbers")
+    else:
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if lines and not _is_number(lines[0].split(",")[0]):
-            lines = lines[1:]  # header
-        return np.array([[float(x) for x in ln.split(",")] for ln in lines])
-    except (ValueError, KeyError, TypeError, json.JSONDecodeError) as exc:
-        raise InputError(option, str(path), f"{expected} ({exc})") from None
+        if lines and not any(_is_number(cell.strip()) for cell in lines[0].split(",")):
+            lines = lines[1:]  # a header: names only
+        rows = []
+        for number, line in enumerate(lines, 1):
+            cells = [cell.strip() for cell in line.split(",")]
+            bad = next((cell for cell in cells if not _is_number(cell)), None)
+            if bad is not None:
+                raise InputError(option, str(path), f"{expected} (data row {number}: {bad!r})")
+            rows.append([float(cell) for cell in cells])
+        if not rows:
+            raise InputError(option, str(path), f"{expected} (the file has no data rows)")
+    widths = sorted({len(r) for r in rows})
+    if len(widths) != 1:
+        raise InputError(option, str(path), f"{expected} (rows of {widths} numbers)")
+    return np.array(rows, dtype=float)
+
+
+#: A decimal number: digits, an optional fraction and exponent (no Python-only forms).
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 
 
 def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.fullmatch(text) is not None
 
 
 #: Formats the workspace plot can be written in.
@@ -366,8 +390,7 @@ def cmd_singular(args: argparse.Namespace) -> int:
         f"  det J_p = {report.jp_determinant:.6g} [length^3], condition {report.condition:.6g}"
         + ("  -> SINGULAR" if report.jp_singular else "")
     )
-    sets = robot.admissible_active_sets(args.q)
-    print(f"admissible active sets here: {len(sets)}, e.g. " + ", ".join(sets[:8]))
+    print(f"admissible active sets here: {robot.count_admissible_active_sets(args.q)}")
     return 0
 
 

@@ -17,8 +17,8 @@ Every entry's knot type is checked by the test suite with
   row r, grid number p + q), 20, 28 and 28 sticks, scaled by 25. Their joint
   axes all lie in the xy plane, so their loop Jacobians have rank 3 at home:
   they are knots, but no choice of actuation moves them from home.
-* ``trefoil_48``: the paper's trefoil grown to 48 (49) sticks by :func:`grow`
-  (seed 0), a full-rank manipulator of mobility 43.
+* ``trefoil_48``: the paper's trefoil grown to 48 sticks by :func:`grow`
+  (seed 0), a full-rank manipulator of mobility 42.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..errors import InputError
 from .lattice import LatticeKnot, trefoil
@@ -129,8 +130,10 @@ def grow(knot: LatticeKnot, sticks: int, step: float | None = None, seed: int = 
     polygon stays embedded; the swept band between a stick and its shifted
     copy is a thin rectangle that no other stick crosses when the move is
     short (the validation rejects any move that touches), so the knot type is
-    kept, and the tests check it. Sticks are tried in a seeded random order;
-    the result has ``sticks`` or ``sticks + 1`` sticks.
+    kept, and the tests check it. Sticks are tried in a seeded random order.
+    One stick short of the count, only corner moves are tried first, so the
+    result has exactly ``sticks`` sticks unless no corner move fits then
+    (``sticks + 1``).
 
     Args:
         knot: The starting knot.
@@ -138,39 +141,57 @@ def grow(knot: LatticeKnot, sticks: int, step: float | None = None, seed: int = 
         step: Length of e (default a fifth of the shortest stick).
         seed: Seed of the order in which sticks are tried.
     """
-    from ..errors import KnotGeometryError
-
     rng = np.random.default_rng(seed)
     vertices = [np.array(v, dtype=float) for v in knot.vertices]
     size = float(knot.lengths.min()) / 5.0 if step is None else float(step)
     while len(vertices) < sticks:
-        n = len(vertices)
-        grown = False
-        for i in rng.permutation(n):
-            if i + 2 > n - 1:
-                continue  # keep vertex A first and fixed
-            a, b, c = vertices[i], vertices[i + 1], vertices[(i + 2) % n]
-            before_axis = int(np.argmax(np.abs(a - vertices[i - 1])))
-            after = c - b
-            after_axis = int(np.argmax(np.abs(after)))
-            if before_axis != after_axis:
-                # Corner move: shift the stick against the next one (one stick more).
-                e = -size * after / np.abs(after).max()
-                candidate = [*vertices[: i + 1], a + e, b + e, *vertices[i + 2 :]]
-            else:
-                # Bump: lift the stick along the third axis (two sticks more).
-                axis_of_stick = int(np.argmax(np.abs(b - a)))
-                third = 3 - before_axis - axis_of_stick
-                e = size * (1.0 if rng.random() < 0.5 else -1.0) * np.eye(3)[third]
-                candidate = [*vertices[: i + 1], a + e, b + e, *vertices[i + 1 :]]
-            try:
-                LatticeKnot(np.array(candidate) - candidate[0])
-            except KnotGeometryError:
-                continue
-            vertices = candidate
-            grown = True
-            break
-        if not grown:
+        # One stick to go: a corner move (one stick) if any fits, else a bump (two).
+        passes = (False, True) if len(vertices) == sticks - 1 else (True,)
+        order = rng.permutation(len(vertices))
+        for bumps in passes:
+            candidate = _first_move(vertices, order, size, rng, bumps)
+            if candidate is not None:
+                break
+        if candidate is None:
             raise InputError("sticks", sticks, f"at most {len(vertices)} (no move fits)")
+        vertices = candidate
     points = np.array(vertices)
     return LatticeKnot(points - points[0] + 0.0, name=f"{knot.name}_{sticks}" if knot.name else "")
+
+
+def _first_move(
+    vertices: list[NDArray[np.float64]],
+    order: NDArray[np.int64],
+    size: float,
+    rng: np.random.Generator,
+    bumps: bool,
+) -> list[NDArray[np.float64]] | None:
+    """The vertices after the first move that fits, trying sticks in ``order`` (see grow)."""
+    from ..errors import KnotGeometryError
+
+    n = len(vertices)
+    for i in order:
+        if i + 2 > n - 1:
+            continue  # keep vertex A first and fixed
+        a, b, c = vertices[i], vertices[i + 1], vertices[(i + 2) % n]
+        before_axis = int(np.argmax(np.abs(a - vertices[i - 1])))
+        after = c - b
+        after_axis = int(np.argmax(np.abs(after)))
+        if before_axis != after_axis:
+            # Corner move: shift the stick against the next one (one stick more).
+            e = -size * after / np.abs(after).max()
+            candidate = [*vertices[: i + 1], a + e, b + e, *vertices[i + 2 :]]
+        elif bumps:
+            # Bump: lift the stick along the third axis (two sticks more).
+            axis_of_stick = int(np.argmax(np.abs(b - a)))
+            third = 3 - before_axis - axis_of_stick
+            e = size * (1.0 if rng.random() < 0.5 else -1.0) * np.eye(3)[third]
+            candidate = [*vertices[: i + 1], a + e, b + e, *vertices[i + 1 :]]
+        else:
+            continue
+        try:
+            LatticeKnot(np.array(candidate) - candidate[0])
+        except KnotGeometryError:
+            continue
+        return candidate
+    return None

@@ -61,6 +61,13 @@ def default_labels(n: int) -> tuple[str, ...]:
     return tuple(letters[i % 26] + (str(i // 26) if i >= 26 else "") for i in range(n))
 
 
+def _kind(array: NDArray[np.generic]) -> str:
+    """What an array that is not real numbers holds, in a few words."""
+    if array.dtype == object:
+        return f"{type(array.item(0) if array.size else None).__name__} values"
+    return f"values of type {array.dtype}, shape {array.shape}"
+
+
 @dataclass(frozen=True, eq=False)
 class LatticeKnot:
     """A closed lattice polygon read as a chain of revolute joints.
@@ -84,12 +91,15 @@ class LatticeKnot:
 
     def __post_init__(self) -> None:
         try:
-            vertices = np.array(self.vertices, dtype=float)
+            raw = np.asarray(self.vertices)
         except (TypeError, ValueError):
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iuf":
             raise KnotGeometryError(
-                f"vertices must be an (n, 3) array of numbers, got {self.vertices!r}",
+                f"vertices must be an (n, 3) array of real numbers, got {_kind(raw)}",
                 values=self.vertices,
-            ) from None
+            )
+        vertices = np.array(raw, dtype=float)
         if vertices.ndim != 2 or vertices.shape[1] != 3:
             raise KnotGeometryError(
                 f"vertices must be an (n, 3) array of points, got shape {vertices.shape}",
@@ -112,14 +122,22 @@ class LatticeKnot:
             len(labels) != n
             or len(set(labels)) != n
             or not all(
-                isinstance(x, str) and x and not any(c.isspace() or c == "," for c in x)
+                isinstance(x, str)
+                and x
+                and x.isprintable()
+                and not any(c.isspace() or c == "," for c in x)
                 for x in labels
             )
         ):
             raise KnotGeometryError(
-                f"labels must be {n} distinct non-empty strings without spaces or commas, "
-                f"got {labels!r}",
+                f"labels must be {n} distinct non-empty strings without spaces, commas or "
+                f"control characters, got {labels!r}",
                 values=labels,
+            )
+        if not isinstance(self.name, str) or not self.name.isprintable():
+            raise KnotGeometryError(
+                f"name must be a string of printable characters, got {self.name!r}",
+                values=self.name,
             )
         if np.any(vertices[0] != 0.0):
             raise KnotGeometryError(
@@ -157,14 +175,22 @@ class LatticeKnot:
                 f"scale must be a positive finite length, got {scale!r}", values=scale
             )
         try:
-            pts = np.array(points, dtype=float)
+            raw = np.asarray(points)
         except (TypeError, ValueError):
+            raw = np.asarray(None)
+        if raw.dtype.kind not in "iuf":
             raise KnotGeometryError(
-                f"points must be an (n, 3) array of numbers, got {points!r}", values=points
-            ) from None
+                f"points must be an (n, 3) array of real numbers, got {_kind(raw)}", values=points
+            )
+        pts = np.array(raw, dtype=float)
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise KnotGeometryError(
                 f"points must be an (n, 3) array, got shape {pts.shape}", values=pts.shape
+            )
+        if len(pts) < MIN_STICKS:
+            raise KnotGeometryError(
+                f"a lattice polygon needs at least {MIN_STICKS} sticks, got {len(pts)} points",
+                values=len(pts),
             )
         return cls(vertices=(pts - pts[0]) * scale + 0.0, labels=tuple(labels), name=name)
 
@@ -247,13 +273,19 @@ class LatticeKnot:
                 diagram has more than one component.
         """
         n = len(xs)
+        whole = all(
+            isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in (*xs, *os)
+        )
         if (
-            sorted(xs) != list(range(n))
+            n < 2
+            or not whole
+            or len(os) != n
+            or sorted(xs) != list(range(n))
             or sorted(os) != list(range(n))
             or any(x == o for x, o in zip(xs, os, strict=True))
         ):
             raise KnotGeometryError(
-                f"xs and os must be permutations of 0..{n - 1} with xs[r] != os[r], got "
+                f"xs and os must be permutations of 0..n-1 (n >= 2) with xs[r] != os[r], got "
                 f"{list(xs)} and {list(os)}",
                 values=(list(xs), list(os)),
             )
