@@ -80,7 +80,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
     lengths = [f"--{name}" for name in "abc" if getattr(args, name, None) is not None]
     link_radius = getattr(args, "link_radius", None)
     if getattr(args, "urdf_file", None):
-        conflicting = [*lengths, *(["--knot"] if getattr(args, "knot", None) else [])]
+        conflicting = [*lengths, *(["--knot"] if getattr(args, "knot", None) is not None else [])]
         if conflicting:
             raise InputError(
                 "--urdf-file",
@@ -96,7 +96,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
         if args.active is not None:
             robot.set_active(args.active)
         return robot
-    if getattr(args, "knot", None):
+    if getattr(args, "knot", None) is not None:
         if lengths:
             raise InputError(
                 "--knot",
@@ -225,6 +225,8 @@ def _labelled(robot: KnotManipulator, q: np.ndarray) -> str:
 def cmd_solve(args: argparse.Namespace) -> int:
     """Close the loop for given active angles and print the configuration."""
     robot = _robot_from_args(args)
+    if args.starts < 0:
+        raise InputError("--starts", args.starts, "a whole number of starts >= 0")
     if args.modes:
         modes = assembly_modes(robot.loop, robot.actuation, args.angles, starts=args.starts)
         print(
@@ -330,6 +332,8 @@ def cmd_track(args: argparse.Namespace) -> int:
     if args.output not in (None, "-"):
         check_writable(args.output, "-o")
     robot = _robot_from_args(args)
+    if args.to is not None and args.path != "line":
+        raise InputError("--to", " ".join(f"{x:g}" for x in args.to), "no --to unless --path line")
     path = _read_path(robot, args.path, args.rows, args.to)
     progress = None if args.no_progress or len(path) < PROGRESS_ROWS else ProgressBar("tracking")
     stopped = ""
@@ -394,8 +398,32 @@ def cmd_singular(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_host(host: str) -> None:
+    """An address to listen on: an IP address literal or localhost (no name lookups)."""
+    import ipaddress
+
+    try:
+        ipaddress.ip_address(host)
+    except ValueError:
+        if host != "localhost":
+            raise InputError(
+                "--host",
+                host,
+                "an IP address of this machine, e.g. 127.0.0.1 (or 0.0.0.0 for every "
+                "interface), or localhost",
+            ) from None
+
+
 def _viewer_for(args: argparse.Namespace) -> tuple[KnotManipulator, Viewer]:
     from ..view import Viewer
+
+    _check_host(args.host)
+    for option in ("rows", "fps"):
+        value = getattr(args, option, None)
+        if option == "rows" and value is not None and value < 2:
+            raise InputError("--rows", value, "at least 2 configurations")
+        if option == "fps" and value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError("--fps", value, "a positive finite frame rate")
 
     if args.port is not None and not 1 <= args.port <= 65535:
         raise InputError("--port", args.port, "a TCP port 1..65535")
@@ -480,7 +508,9 @@ def _workspace_limits(
     """(n, 2) limits from --limit (every joint) and --joint-limit LABEL=LOW:HIGH (one joint)."""
     if limit is None and not joint_limits:
         return None
-    bound = math.inf if limit is None else abs(limit)
+    if limit is not None and not (math.isfinite(limit) and limit > 0):
+        raise InputError("--limit", limit, "a positive finite joint limit [rad]")
+    bound = math.inf if limit is None else limit
     table = np.tile([-bound, bound], (robot.n, 1))
     for spec in joint_limits or ():
         label, _, bounds = spec.partition("=")
