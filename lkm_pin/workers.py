@@ -62,9 +62,15 @@ def _watch(parent: int) -> None:
     os._exit(1)
 
 
+#: The signals held back while workers are forked.
+_HELD = {signal.SIGINT, signal.SIGTERM}
+
+
 def _start_worker(parent: int) -> None:
-    """Initializer of each worker: watch the parent (SIGINT is ignored since the fork)."""
+    """Initializer of each worker: its own signal dispositions, then watch the parent."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)  # a SIGTERM already sent ends it now
     threading.Thread(target=_watch, args=(parent,), daemon=True, name="lkm-parent-watch").start()
 
 
@@ -75,22 +81,26 @@ def _ready() -> int:
 def process_pool(workers: int) -> ProcessPoolExecutor:
     """A process pool of ``workers`` processes started now, as the module docstring says.
 
-    The workers are forked with SIGINT ignored (restored in this process right
-    after), so that a Ctrl-C arriving while they start cannot interrupt one.
+    SIGINT and SIGTERM are blocked while the workers are forked (a fork
+    inherits the mask): a worker sets its own dispositions (SIGINT ignored,
+    SIGTERM fatal) before it takes either, and this process takes a Ctrl-C
+    that came meanwhile once the pool has started, as its own handler says.
     """
     count = check_workers(workers)
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
     try:
         pool = ProcessPoolExecutor(count, initializer=_start_worker, initargs=(os.getpid(),))
-        try:
-            pool.submit(_ready).result()  # starts every worker (fork starts them all at once)
-        except BaseException:
-            stop_pool(pool)
-            raise
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGINT, previous)
+    except BaseException:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+        raise
+    try:
+        pool.submit(_ready).result()  # starts every worker (fork starts them all at once)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+        _ready()  # a Python call: a signal that was held is handled here, inside the try
+    except BaseException:  # a failure, or a Ctrl-C held while the workers started
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+        stop_pool(pool)
+        raise
     return pool
 
 

@@ -202,7 +202,7 @@ def test_extreme_sizes_are_rejected_clearly(dims):
 def test_labels_with_spaces_are_rejected():
     """Labels must not contain spaces or commas (active sets are written with them)."""
     square = [(0, 0, 0), (2, 0, 0), (2, 1, 0), (0, 1, 0)]
-    with pytest.raises(KnotGeometryError, match="without spaces or commas"):
+    with pytest.raises(KnotGeometryError, match="without spaces, commas or control characters"):
         lkm_pin.LatticeKnot.from_vertices(square, labels=["A", "B C", "D", "E"])
 
 

@@ -311,6 +311,9 @@ def test_from_urdf_accepts_bytes_and_rejects_other_types(paper_robot):
 
 
 def test_save_to_an_unwritable_path_is_an_input_error(paper_robot, tmp_path):
-    """Saving into a missing directory names the path."""
-    with pytest.raises(lkm_pin.InputError, match="writable file path"):
+    """Saving into a missing directory, or over a directory, names the path."""
+    with pytest.raises(lkm_pin.InputError, match=r"x\.urdf'; expected a file in an existing"):
         paper_robot.save_urdf(tmp_path / "missing" / "x.urdf")
+    with pytest.raises(lkm_pin.InputError, match="expected a file path, not a directory"):
+        paper_robot.save_urdf(tmp_path)
+    assert list(tmp_path.iterdir()) == []

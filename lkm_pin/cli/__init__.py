@@ -6,12 +6,14 @@ are imported inside :func:`main`, under its handling of Ctrl-C.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import signal
 import sys
 import traceback
 from collections.abc import Sequence
+from typing import NoReturn
 
 from .contract import (
     EXIT_INTERNAL,
@@ -26,7 +28,7 @@ from .contract import (
     hold_signals,
     interrupt_status,
     interrupt_words,
-    on_terminate,
+    on_signal,
     release_signals,
 )
 
@@ -51,11 +53,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(argv: list[str], name: list[str]) -> int:
     debug = debug_requested(argv)
-    Signals.received = signal.SIGINT
-    previous = None
+    Signals.received, Signals.pending = signal.SIGINT, False
+    previous = {}
     try:
         with contextlib.suppress(ValueError):  # ValueError: not the main thread
-            previous = signal.signal(signal.SIGTERM, on_terminate)
+            for number in (signal.SIGTERM, signal.SIGINT):
+                previous[number] = signal.signal(number, on_signal)
         from .commands import build_parser
 
         args = build_parser().parse_args([a for a in argv if a != "--debug"])
@@ -83,8 +86,27 @@ def _run(argv: list[str], name: list[str]) -> int:
         )
         return EXIT_INTERNAL
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def run() -> NoReturn:
+    """The ``lkm`` executable: exit with :func:`main`'s status.
+
+    After a Ctrl-C or SIGTERM the process ends with ``os._exit`` once the exit
+    handlers (servers, pools, temporary files) have run: CPython would
+    otherwise end a process whose KeyboardInterrupt was handled by sending
+    itself SIGINT, when the interrupt first surfaced in code that an extension
+    module ran while it was imported.
+    """
+    status = main()
+    if Signals.pending:
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
+        atexit._run_exitfuncs()
+        os._exit(status)
+    sys.exit(status)
 
 
 def one_line(exc: BaseException) -> str:
@@ -93,4 +115,4 @@ def one_line(exc: BaseException) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()

@@ -1,7 +1,5 @@
 """``python -m lkm_pin.cli``: the ``lkm`` command."""
 
-import sys
+from . import run
 
-from . import main
-
-sys.exit(main())
+run()

@@ -43,7 +43,13 @@ from ..manipulator import KnotManipulator, load_urdf
 from ..paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
 from ..progress import ProgressBar
 from ..screws import Twist
-from .contract import EXIT_STOPPED, OneLineParser, interrupt_status, interrupt_words
+from .contract import (
+    EXIT_STOPPED,
+    OneLineParser,
+    interrupt_pending,
+    interrupt_status,
+    interrupt_words,
+)
 
 if TYPE_CHECKING:
     from ..analysis.workspace import WorkspaceResult
@@ -478,7 +484,10 @@ def cmd_view(args: argparse.Namespace) -> int:
                 f"\nplaying a tracked demonstration loop of {len(path)} configurations "
                 "(open Controls > Animations to replay)"
             )
-        wait_forever(viewer, f"Meshcat scene at {viewer.url}{note}\nCtrl-C to stop")
+        # a Ctrl-C that came while the scene was sent, and which pyzmq lost, ends it too
+        wait_forever(
+            viewer, f"Meshcat scene at {viewer.url}{note}\nCtrl-C to stop", stop=interrupt_pending
+        )
     return 0
 
 

@@ -63,15 +63,27 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 class Signals:
-    """The last terminating signal received (SIGINT unless SIGTERM came)."""
+    """The last terminating signal received (SIGINT unless SIGTERM came), and whether one did.
+
+    ``pending`` stays set after the KeyboardInterrupt is raised: a library that
+    loses the exception (pyzmq can, in a blocking receive) cannot lose the
+    request to stop, which a serving command checks before it serves.
+    """
 
     received = signal.SIGINT
+    pending = False
 
 
-def on_terminate(signum: int, frame: FrameType | None) -> None:
-    """SIGTERM handler: remember the signal and unwind as Ctrl-C does."""
+def on_signal(signum: int, frame: FrameType | None) -> None:
+    """SIGINT and SIGTERM handler: remember the signal and unwind as Ctrl-C does."""
     Signals.received = signal.Signals(signum)
+    Signals.pending = True
     raise KeyboardInterrupt
+
+
+def interrupt_pending() -> bool:
+    """Whether a Ctrl-C or SIGTERM came since the command started."""
+    return Signals.pending
 
 
 def debug_requested(argv: Sequence[str]) -> bool:

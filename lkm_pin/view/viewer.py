@@ -29,6 +29,7 @@ import tempfile
 import threading
 import time
 import weakref
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 from urllib.parse import urlparse
@@ -682,11 +683,19 @@ def snapshot(
     return target
 
 
-def wait_forever(viewer: Viewer, message: str = "", seconds: float | None = None) -> None:
-    """Keep serving until Ctrl-C (the CLI's ``lkm view``), or for ``seconds`` at most."""
+def wait_forever(
+    viewer: Viewer,
+    message: str = "",
+    seconds: float | None = None,
+    stop: Callable[[], bool] | None = None,
+) -> None:
+    """Keep serving until Ctrl-C (the CLI's ``lkm view``), or for ``seconds`` at most.
+
+    ``stop``, if given, is checked every 0.2 s, and serving ends once it is true.
+    """
     if message:
         print(message, flush=True)
     deadline = None if seconds is None else time.monotonic() + seconds
     with contextlib.suppress(KeyboardInterrupt):
-        while deadline is None or time.monotonic() < deadline:
+        while (deadline is None or time.monotonic() < deadline) and not (stop and stop()):
             time.sleep(0.2)
