@@ -8,6 +8,7 @@ message. Errors about bad input also derive from :class:`ValueError`.
 from __future__ import annotations
 
 import enum
+import math
 from collections.abc import Sequence
 
 
@@ -130,20 +131,30 @@ class InterferenceError(LKMError, ValueError):
     Attributes:
         links: The two links by name ("LA", "CD").
         clearance: Their capsule distance at home [length] (<= 0).
-        largest_radius: The largest stick radius at which home is interference-free.
+        largest_radius: The largest stick radius at which home is interference-free
+            (its supremum: radii below it fit), 0.0 if no positive radius fits.
     """
 
     def __init__(
         self, links: tuple[str, str], clearance: float, radius: float, largest_radius: float
     ) -> None:
+        fits = math.isfinite(largest_radius) and largest_radius > 0.0
+        if fits:
+            bound = (
+                f"the largest radius that fits is {largest_radius:.6g} "
+                f"(valid: 0 < link_radius < {largest_radius:.6g})"
+            )
+        elif largest_radius <= 0.0:
+            bound = "no positive stick radius fits: their axes touch"
+        else:
+            bound = "no stick radius is known to fit"
         super().__init__(
             f"with stick radius {radius:g} links {links[0]} and {links[1]} already touch at "
-            f"home (capsule distance {clearance:.4g}); the largest radius that fits is "
-            f"{largest_radius:.6g} (valid: 0 < link_radius < {largest_radius:.6g})"
+            f"home (capsule distance {clearance:.4g}); {bound}"
         )
         self.links = links
         self.clearance = clearance
-        self.largest_radius = largest_radius
+        self.largest_radius = float(largest_radius) if fits else 0.0
 
 
 class ClosureError(LKMError):

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TypeVar
@@ -35,15 +35,18 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import InputError, InterferenceError, KnotGeometryError, URDFError
-from ..inputs import check_bounds, check_link_index, check_positive
+from ..inputs import check_bounds, check_positive
 from ..knots import GEOMETRY_TOLERANCE, LatticeKnot
 from .urdf import (
     LoopSpec,
     TreeLayout,
+    TreeSpec,
     build_urdf,
+    check_geometry,
     ghost_name,
     link_name,
     read_loop,
+    read_tree,
     stick_inertia,
 )
 
@@ -55,6 +58,7 @@ CLOSURE_TOLERANCE = 1e-8
 
 
 _Array = TypeVar("_Array", bound=np.ndarray)
+_Parsed = TypeVar("_Parsed")
 
 
 def _read_only(array: _Array) -> _Array:
@@ -161,8 +165,15 @@ class LoopModel:
     def from_urdf(cls, urdf_text: str) -> tuple[LoopModel, tuple[str, ...]]:
         """Parse URDF text written by :meth:`to_urdf`; the loop model and its active labels.
 
+        The file must be what :func:`~lkm_pin.model.urdf.build_urdf` writes for the
+        knot its joints describe: its links, joints, shapes and inertials are
+        compared with those (:func:`~lkm_pin.model.urdf.read_tree`,
+        :func:`~lkm_pin.model.urdf.check_geometry`) before Pinocchio reads any
+        geometry, so that no file is opened for a mesh.
+
         Raises:
-            URDFError: If the text is not such a URDF.
+            URDFError: If the text is not such a URDF (one line naming the link or
+                joint, the value and what is expected).
             InterferenceError: If two non-adjacent sticks touch at home.
         """
         if isinstance(urdf_text, bytes):
@@ -170,12 +181,10 @@ class LoopModel:
         if not isinstance(urdf_text, str):
             raise URDFError(f"expected URDF text (str or bytes), got {type(urdf_text).__name__}")
         spec = read_loop(urdf_text)
-        try:
-            model = pin.buildModelFromXML(urdf_text)
-            collision = pin.buildGeomFromUrdfString(model, urdf_text, pin.GeometryType.COLLISION)
-        except (RuntimeError, ValueError) as exc:
-            raise URDFError(f"Pinocchio cannot parse the URDF: {exc}") from None
-        loop = _assemble(spec, model, collision)
+        # Links, joints, shapes and numbers are checked before any URDF parser reads them.
+        tree = read_tree(urdf_text, spec)
+        model = _parsed(pin.buildModelFromXML, urdf_text)
+        loop = _assemble(spec, tree, model, urdf_text)
         loop._check_home()
         return loop, spec.active
 
@@ -372,9 +381,24 @@ def _capsules(
     return geometry, tuple((i, j) for i, j, _, _ in pairs)
 
 
-def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) -> LoopModel:
-    """Check the parsed model against its ``<lkm:loop>`` element and build the loop model."""
+def _parsed(parse: Callable[..., _Parsed], *args: object) -> _Parsed:
+    """Call one of Pinocchio's URDF parsers; what it raises as a one-line URDFError."""
+    try:
+        return parse(*args)
+    except (RuntimeError, ValueError) as exc:
+        detail = " ".join(str(exc).split())
+        raise URDFError(f"Pinocchio cannot parse the URDF: {detail}") from None
+
+
+def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model, urdf_text: str) -> LoopModel:
+    """Check the parsed model and the file's geometry against its ``<lkm:loop>`` element.
+
+    The knot comes from the joints' home placements; the file's shapes and
+    inertials are checked against it (:func:`~lkm_pin.model.urdf.check_geometry`)
+    before Pinocchio's geometry parser reads the text and the loop model is built.
+    """
     n = len(spec.labels)
+    layout = tree.layout
     joint_ids = []
     for name in spec.joint_names:
         if not model.existJointName(name):
@@ -383,12 +407,11 @@ def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) ->
     if model.njoints - 1 != n:
         raise URDFError(f"the URDF has {model.njoints - 1} joints but its <lkm:loop> lists {n}")
     data = model.createData()
-    q0 = pin.neutral(model)
-    pin.forwardKinematics(model, data, q0)
-    vertices = np.array([data.oMi[j].translation for j in joint_ids])
+    pin.framesForwardKinematics(model, data, pin.neutral(model))
+    placed = np.array([data.oMi[j].translation for j in joint_ids])
     # Forward kinematics adds rounding of order 1e-16 L; lattice coordinates
     # are relative to joint A, and a coordinate that small is zero.
-    vertices = vertices - vertices[0]
+    vertices = placed - placed[0]
     size = float(np.abs(vertices).max()) if np.isfinite(vertices).all() else math.inf
     vertices[np.abs(vertices) <= GEOMETRY_TOLERANCE * size] = 0.0
     urdf_axes = []
@@ -407,23 +430,10 @@ def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) ->
             f"the home axis {knot.home_axes[bad].tolist()} of its two sticks"
             + (" (reversed joints carry minus the home axis)" if spec.reversed[bad] else "")
         )
-    if spec.cut not in knot.labels:
-        raise URDFError(f"the <lkm:loop> cut joint {spec.cut!r} is not one of {knot.labels}")
-    cut = knot.index(spec.cut)
     try:
-        fixed = check_link_index(spec.fixed_link, n, "fixed_link")
-        ee = check_link_index(spec.end_effector_link, n, "end_effector_link")
-        for name, value in (
-            ("link_radius", spec.link_radius),
-            ("joint_radius", spec.joint_radius),
-            ("density", spec.density),
-        ):
-            check_positive(name, value)
+        _check_inertia(spec.link_radius, spec.density, knot.scale)
     except InputError as exc:
         raise URDFError(f"the <lkm:loop> element is invalid: {exc}") from None
-    if ee == fixed:
-        raise URDFError(f"the <lkm:loop> end-effector link {ee} is the fixed link")
-    layout = TreeLayout(n, fixed, cut)
     closed = layout.closed_link
     if spec.weld_type != "6D" or (spec.frame1.link, spec.frame2.link) != (
         ghost_name(closed),
@@ -438,18 +448,13 @@ def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) ->
         raise URDFError("the <lkm:loop> element's reversed flags do not match its cut")
     frames = []
     for side in (spec.frame1, spec.frame2):
-        if not model.existFrame(side.link):
-            raise URDFError(f"the closure weld names link {side.link!r}, not in the URDF")
-        frame = model.frames[model.getFrameId(side.link)]
+        frame = model.frames[model.getFrameId(side.link, pin.FrameType.BODY)]
         offset = pin.SE3(pin.rpy.rpyToMatrix(side.rpy), side.xyz)
         frames.append((frame.parentJoint, frame.placement * offset))
     weld = pin.FrameAnchorConstraintModel(
         model, frames[0][0], frames[0][1], frames[1][0], frames[1][1]
     )
     weld.name = "loop_closure"
-    ee_name = link_name(spec.end_effector_link)
-    if not model.existFrame(ee_name):
-        raise URDFError(f"the end-effector link {ee_name!r} is not in the URDF")
     nqs = np.array([model.joints[j].nq for j in joint_ids])
     if not np.isin(nqs, (1, 2)).all() or any(model.joints[j].nv != 1 for j in joint_ids):
         raise URDFError("every joint of the loop must be revolute or continuous")
@@ -465,11 +470,17 @@ def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) ->
             check_bounds(limits[i], f"joint {spec.labels[i]}'s limits")
     except InputError as exc:
         raise URDFError(f"the URDF is not a valid manipulator: {exc}") from None
+    links = {}
+    for k in range(n):
+        oMf = data.oMf[model.getFrameId(link_name(k), pin.FrameType.BODY)]
+        links[link_name(k)] = pin.SE3(oMf.rotation, oMf.translation - placed[0])
+    check_geometry(tree, spec, knot, links)
+    collision = _parsed(pin.buildGeomFromUrdfString, model, urdf_text, pin.GeometryType.COLLISION)
     geometry, pair_links = _capsules(model, collision, n)
     return LoopModel(
         knot=knot,
         layout=layout,
-        end_effector_link=ee,
+        end_effector_link=spec.end_effector_link,
         limits=_read_only(limits),
         link_radius=spec.link_radius,
         joint_radius=spec.joint_radius,
@@ -482,6 +493,8 @@ def _assemble(spec: LoopSpec, model: pin.Model, collision: pin.GeometryModel) ->
         idx_q=_read_only(idx_q),
         idx_v=_read_only(np.array([model.joints[j].idx_v for j in joint_ids])),
         continuous=_read_only(continuous),
-        end_effector_frame=int(model.getFrameId(ee_name)),
+        end_effector_frame=int(
+            model.getFrameId(link_name(spec.end_effector_link), pin.FrameType.BODY)
+        ),
         reversed=spec.reversed,
     )

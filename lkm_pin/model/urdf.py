@@ -30,15 +30,17 @@ Joints without limits are URDF ``continuous`` joints; joints with limits are
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import URDFError
-from ..knots import LatticeKnot
+from ..knots import GEOMETRY_TOLERANCE, LatticeKnot
 
 #: XML namespace of the closure extension element.
 NAMESPACE = "urn:lkm-pin:loop:1"
@@ -138,6 +140,24 @@ def stick_inertia(
     return mass, start + 0.5 * stick, moments
 
 
+def sphere_joints(layout: TreeLayout) -> dict[int, tuple[int, ...]]:
+    """The joints whose spheres each link carries, per link.
+
+    A joint's sphere sits on its tree child; the cut joint's on the real link k+1.
+    """
+    n = layout.n
+    owner = {(j + 1) % n: j for j in layout.forward[:-1]}
+    owner.update({j: j for j in layout.backward})
+    return {
+        k: tuple(
+            j
+            for j in (owner.get(k), layout.cut if k == layout.closed_link else None)
+            if j is not None
+        )
+        for k in range(n)
+    }
+
+
 def default_cut(n: int, fixed_link: int) -> int:
     """The cut that splits the loop into two branches of n/2 joints (halving tree depth).
 
@@ -204,10 +224,7 @@ def build_urdf(
     _material(robot, "passive_joint", PASSIVE_RGBA)
 
     origins = layout.link_origins(vertices)
-    # Joint spheres: on the tree child of each joint; the cut joint's on the real link k+1.
-    sphere_owner = {(j + 1) % n: j for j in layout.forward[:-1]}
-    sphere_owner.update({j: j for j in layout.backward})
-    sphere_extra = {layout.closed_link: cut}
+    spheres = sphere_joints(layout)
 
     def add_link(k: int) -> None:
         link = ET.SubElement(robot, "link", name=link_name(k))
@@ -236,9 +253,7 @@ def build_urdf(
             ET.SubElement(geometry, "cylinder", radius=_fmt(link_radius), length=_fmt(length))
             if tag == "visual":
                 ET.SubElement(element, "material", name="stick")
-        for joint in (sphere_owner.get(k), sphere_extra.get(k)):
-            if joint is None:
-                continue
+        for joint in spheres[k]:
             for tag in ("visual", "collision"):
                 element = ET.SubElement(link, tag, name=f"joint_{knot.labels[joint]}")
                 _origin(element, vertices[joint] - origins[k])
@@ -366,71 +381,635 @@ class LoopSpec:
     density: float
 
 
-def _floats(text: str | None, count: int, what: str) -> NDArray[np.float64]:
-    try:
-        values = np.array([float(x) for x in (text or "").split()], dtype=float)
-    except ValueError:
-        raise URDFError(f"{what}: expected {count} numbers, got {text!r}") from None
-    if values.shape != (count,):
-        raise URDFError(f"{what}: expected {count} numbers, got {text!r}")
+#: Relative tolerance within which a file's radii, lengths, masses and inertias must
+#: equal what :func:`build_urdf` writes for the knot the file describes.
+VALUE_TOLERANCE = 1e-9
+
+#: A decimal number as the URDF parser reads it (no nan, inf, hex or digit separators).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+
+_LOOP = f"{{{NAMESPACE}}}loop"
+
+
+def _numbers(text: str | None, count: int) -> NDArray[np.float64] | None:
+    """``count`` finite decimal numbers separated by white space, or None."""
+    words = (text or "").split()
+    if len(words) != count or not all(_NUMBER.fullmatch(w) for w in words):
+        return None
+    values = np.array([float(w) for w in words])
+    return values if np.isfinite(values).all() else None
+
+
+def _read(
+    element: ET.Element,
+    attribute: str,
+    count: int,
+    where: str,
+    *,
+    default: Sequence[float] | None = None,
+    hint: str = "",
+) -> NDArray[np.float64]:
+    """The numbers of an attribute (``default`` if it is absent and has one).
+
+    Raises:
+        URDFError: Naming ``where``, the attribute and its text, unless it holds
+            exactly ``count`` finite numbers.
+    """
+    text = element.get(attribute)
+    if text is None and default is not None:
+        return np.array(default, dtype=float)
+    values = _numbers(text, count)
+    if values is None:
+        what = "a finite number" if count == 1 else f"{count} finite numbers"
+        what += f" ({hint})" if hint else ""
+        if text is None:
+            raise URDFError(f"{where} lacks the attribute {attribute!r}; expected {what}")
+        raise URDFError(f"{where} has {attribute}={text!r}; expected {what}")
     return values
+
+
+def _positive(element: ET.Element, attribute: str, where: str) -> float:
+    text = element.get(attribute)
+    values = _numbers(text, 1)
+    if values is None or not values[0] > 0.0:
+        if text is None:
+            raise URDFError(f"{where} lacks the attribute {attribute!r}")
+        raise URDFError(f"{where} has {attribute}={text!r}; expected a positive finite number")
+    return float(values[0])
+
+
+def _root(urdf_text: str) -> ET.Element:
+    try:
+        return ET.fromstring(urdf_text.encode())
+    except ET.ParseError as exc:
+        raise URDFError(f"not a valid XML document: {exc}") from None
+
+
+def _tag(element: ET.Element) -> str:
+    return element.tag.replace(f"{{{NAMESPACE}}}", "lkm:")
 
 
 def read_loop(urdf_text: str) -> LoopSpec:
     """Read the closure element of a URDF written by :func:`build_urdf`.
 
+    Every number must be finite (radii and density positive), every joint listed
+    once with ``reversed`` either "true" or "false".
+
     Raises:
         URDFError: If the text is not XML or has no well-formed ``<lkm:loop>``.
     """
-    try:
-        root = ET.fromstring(urdf_text.encode())
-    except ET.ParseError as exc:
-        raise URDFError(f"not a valid XML document: {exc}") from None
-    loops = root.findall(f"{{{NAMESPACE}}}loop")
+    root = _root(urdf_text)
+    loops = root.findall(_LOOP)
     if len(loops) > 1:
         raise URDFError(f"the URDF has {len(loops)} <lkm:loop> elements; one is expected")
-    loop = loops[0] if loops else None
-    if loop is None:
+    if not loops:
         raise URDFError(
             f'the URDF has no <lkm:loop xmlns:lkm="{NAMESPACE}"> element: it describes an '
             "open tree only, not a closed lattice knot manipulator"
         )
-    try:
-        joints = loop.findall(f"{{{NAMESPACE}}}joint")
-        weld = loop.find(f"{{{NAMESPACE}}}weld")
-        if weld is None or not joints:
-            raise URDFError("the <lkm:loop> element needs <lkm:joint> entries and an <lkm:weld>")
-        frames = []
-        for tag in ("frame1", "frame2"):
-            frame = weld.find(f"{{{NAMESPACE}}}{tag}")
-            if frame is None or "link" not in frame.attrib:
-                raise URDFError(f"the <lkm:weld> element needs an <lkm:{tag} link=...>")
-            frames.append(
-                WeldFrame(
-                    frame.attrib["link"],
-                    _floats(frame.get("xyz"), 3, f"lkm:{tag} xyz"),
-                    _floats(frame.get("rpy"), 3, f"lkm:{tag} rpy"),
-                )
+    loop = loops[0]
+    where = "the <lkm:loop> element"
+    for attribute in ("fixed_link", "end_effector_link", "active", "cut"):
+        if attribute not in loop.attrib:
+            raise URDFError(f"{where} lacks the attribute {attribute!r}")
+    joints = loop.findall(f"{{{NAMESPACE}}}joint")
+    weld = loop.find(f"{{{NAMESPACE}}}weld")
+    if weld is None or not joints:
+        raise URDFError(f"{where} needs <lkm:joint> entries and an <lkm:weld>")
+    entries = []
+    for joint in joints:
+        for attribute in ("label", "name", "reversed"):
+            if attribute not in joint.attrib:
+                raise URDFError(f"an <lkm:joint> entry lacks the attribute {attribute!r}")
+        if joint.attrib["reversed"] not in ("true", "false"):
+            raise URDFError(
+                f"the <lkm:joint> entry {joint.attrib['label']!r} has "
+                f"reversed={joint.attrib['reversed']!r}; expected 'true' or 'false'"
             )
-        return LoopSpec(
-            knot_name=loop.get("knot", ""),
-            labels=tuple(j.attrib["label"] for j in joints),
-            joint_names=tuple(j.attrib["name"] for j in joints),
-            reversed=tuple(j.attrib["reversed"] == "true" for j in joints),
-            fixed_link=int(loop.attrib["fixed_link"]),
-            end_effector_link=int(loop.attrib["end_effector_link"]),
-            active=tuple(loop.attrib["active"].split()),
-            cut=loop.attrib["cut"],
-            frame1=frames[0],
-            frame2=frames[1],
-            weld_type=weld.get("type", ""),
-            link_radius=float(loop.attrib["link_radius"]),
-            joint_radius=float(loop.attrib["joint_radius"]),
-            density=float(loop.attrib["density"]),
+        entries.append((joint.attrib["label"], joint.attrib["name"], joint.attrib["reversed"]))
+    for column, what in ((0, "label"), (1, "name")):
+        values = [entry[column] for entry in entries]
+        repeated = sorted({v for v in values if values.count(v) > 1})
+        if repeated:
+            raise URDFError(f"{where} lists the joint {what} {repeated[0]!r} more than once")
+    frames = []
+    for tag in ("frame1", "frame2"):
+        frame = weld.find(f"{{{NAMESPACE}}}{tag}")
+        if frame is None or "link" not in frame.attrib:
+            raise URDFError(f"the <lkm:weld> element needs an <lkm:{tag} link=...>")
+        frames.append(
+            WeldFrame(
+                frame.attrib["link"],
+                _read(frame, "xyz", 3, f"<lkm:{tag}>"),
+                _read(frame, "rpy", 3, f"<lkm:{tag}>"),
+            )
         )
-    except KeyError as exc:
-        raise URDFError(f"the <lkm:loop> element lacks the attribute {exc.args[0]!r}") from None
-    except ValueError as exc:
-        if isinstance(exc, URDFError):
-            raise
-        raise URDFError(f"the <lkm:loop> element has a malformed value: {exc}") from None
+    indices = []
+    for attribute in ("fixed_link", "end_effector_link"):
+        text = loop.attrib[attribute]
+        if not re.fullmatch(r"\d+", text.strip()):
+            raise URDFError(
+                f"{where} has {attribute}={text!r}; expected a link index 0..{len(entries) - 1}"
+            )
+        indices.append(int(text))
+    return LoopSpec(
+        knot_name=loop.get("knot", ""),
+        labels=tuple(entry[0] for entry in entries),
+        joint_names=tuple(entry[1] for entry in entries),
+        reversed=tuple(entry[2] == "true" for entry in entries),
+        fixed_link=indices[0],
+        end_effector_link=indices[1],
+        active=tuple(loop.attrib["active"].split()),
+        cut=loop.attrib["cut"],
+        frame1=frames[0],
+        frame2=frames[1],
+        weld_type=weld.get("type", ""),
+        link_radius=_positive(loop, "link_radius", where),
+        joint_radius=_positive(loop, "joint_radius", where),
+        density=_positive(loop, "density", where),
+    )
+
+
+def loop_layout(spec: LoopSpec) -> TreeLayout:
+    """The tree layout that a ``<lkm:loop>`` element describes.
+
+    Raises:
+        URDFError: If its cut is not one of its labels or a link index is out of range.
+    """
+    n = len(spec.labels)
+    if spec.cut not in spec.labels:
+        raise URDFError(
+            f"the <lkm:loop> cut joint {spec.cut!r} is not one of its labels {spec.labels}"
+        )
+    for attribute, value in (
+        ("fixed_link", spec.fixed_link),
+        ("end_effector_link", spec.end_effector_link),
+    ):
+        if not 0 <= value < n:
+            raise URDFError(
+                f"the <lkm:loop> element has {attribute}={value}; expected a link index 0..{n - 1}"
+            )
+    if spec.end_effector_link == spec.fixed_link:
+        raise URDFError(
+            f"the <lkm:loop> end-effector link {spec.end_effector_link} is the fixed link"
+        )
+    return TreeLayout(n, spec.fixed_link, spec.labels.index(spec.cut))
+
+
+# ---------------------------------------------------------------------- links and joints
+
+
+@dataclass(frozen=True)
+class ShapeSpec:
+    """One ``<visual>`` or ``<collision>`` element of a link, as the file has it.
+
+    Attributes:
+        name: Its name attribute ("" if none).
+        kind: "cylinder" or "sphere".
+        xyz: Its origin in the link frame [length].
+        rpy: Its orientation in the link frame (roll, pitch, yaw) [rad].
+        radius: [length].
+        length: The cylinder's length (0 for a sphere) [length].
+    """
+
+    name: str
+    kind: str
+    xyz: NDArray[np.float64]
+    rpy: NDArray[np.float64]
+    radius: float
+    length: float
+
+
+@dataclass(frozen=True)
+class InertialSpec:
+    """A link's ``<inertial>`` element: mass, centre and inertia in the link frame."""
+
+    xyz: NDArray[np.float64]
+    rpy: NDArray[np.float64]
+    mass: float
+    inertia: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A ``<link>`` element: its inertial and its visual and collision shapes."""
+
+    name: str
+    inertial: InertialSpec | None
+    visual: tuple[ShapeSpec, ...]
+    collision: tuple[ShapeSpec, ...]
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A ``<joint>`` element: type, parent and child links and limits (if any) [rad]."""
+
+    name: str
+    type: str
+    parent: str
+    child: str
+    limits: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class TreeSpec:
+    """The links and joints of a URDF, checked against its ``<lkm:loop>`` element.
+
+    Attributes:
+        layout: The tree layout the loop element describes.
+        links: By name: link_0 .. link_{n-1} and the ghost of the closed link.
+        joints: By name: the joints the loop element lists.
+    """
+
+    layout: TreeLayout
+    links: Mapping[str, LinkSpec]
+    joints: Mapping[str, JointSpec]
+
+
+def _only(element: ET.Element, allowed: Sequence[str], where: str) -> None:
+    for child in element:
+        if child.tag not in allowed:
+            listed = ", ".join(f"<{tag}>" for tag in allowed) or "nothing"
+            raise URDFError(
+                f"{where} has a <{_tag(child)}> element; an lkm-pin file has {listed} there"
+            )
+
+
+def _one(element: ET.Element, tag: str, where: str) -> ET.Element | None:
+    found = element.findall(tag)
+    if len(found) > 1:
+        raise URDFError(f"{where} has {len(found)} <{tag}> elements; expected at most one")
+    return found[0] if found else None
+
+
+def _origin_of(element: ET.Element, where: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    origin = _one(element, "origin", where)
+    if origin is None:
+        return np.zeros(3), np.zeros(3)
+    where = f"{where} <origin>"
+    return (
+        _read(origin, "xyz", 3, where, default=(0.0, 0.0, 0.0)),
+        _read(origin, "rpy", 3, where, default=(0.0, 0.0, 0.0)),
+    )
+
+
+def _check_material(material: ET.Element, where: str) -> None:
+    where = f"{where} <material {material.get('name', '')!r}>"
+    _only(material, ("color",), where)
+    color = material.find("color")
+    if color is not None:
+        rgba = _read(color, "rgba", 4, f"{where} <color>", hint="red, green, blue, alpha in [0, 1]")
+        if not ((rgba >= 0.0) & (rgba <= 1.0)).all():
+            raise URDFError(
+                f"{where} <color> has rgba={color.get('rgba')!r}; expected 4 numbers in [0, 1]"
+            )
+
+
+def _shape(element: ET.Element, tag: str, link: str, spec: LoopSpec) -> ShapeSpec:
+    name = element.get("name", "")
+    label = f" {name!r}" if name else ""
+    where = f"{link} {tag}{label}"
+    _only(
+        element,
+        ("origin", "geometry", "material") if tag == "visual" else ("origin", "geometry"),
+        where,
+    )
+    if tag == "visual":
+        material = _one(element, "material", where)
+        if material is not None:
+            _check_material(material, where)
+    xyz, rpy = _origin_of(element, where)
+    geometry = element.findall("geometry")
+    shapes = [shape for g in geometry for shape in g]
+    expected = (
+        f"a cylinder of radius {spec.link_radius:g} along the stick and spheres of radius "
+        f"{spec.joint_radius:g} at its joints, as lkm-pin writes (no other shapes, no files)"
+    )
+    if len(geometry) != 1 or len(shapes) != 1:
+        raise URDFError(
+            f"{where} has {len(shapes)} shapes in {len(geometry)} <geometry> elements; expected "
+            f"one shape: {expected}"
+        )
+    shape = shapes[0]
+    if shape.tag == "cylinder":
+        where = f"{link} {tag} cylinder{label}"
+        hint = f"the <lkm:loop> link_radius {spec.link_radius:g}"
+        radius = float(_read(shape, "radius", 1, where, hint=hint)[0])
+        length = float(_read(shape, "length", 1, where, hint="the stick length")[0])
+        return ShapeSpec(name, "cylinder", xyz, rpy, radius, length)
+    if shape.tag == "sphere":
+        where = f"{link} {tag} sphere{label}"
+        hint = f"the <lkm:loop> joint_radius {spec.joint_radius:g}"
+        radius = float(_read(shape, "radius", 1, where, hint=hint)[0])
+        return ShapeSpec(name, "sphere", xyz, rpy, radius, 0.0)
+    attributes = "".join(f" {key}={value!r}" for key, value in shape.attrib.items())
+    raise URDFError(f"{where} is a <{_tag(shape)}{attributes}>; expected {expected}")
+
+
+def _inertial(element: ET.Element, where: str) -> InertialSpec:
+    where = f"{where} <inertial>"
+    _only(element, ("origin", "mass", "inertia"), where)
+    xyz, rpy = _origin_of(element, where)
+    mass_element = _one(element, "mass", where)
+    inertia_element = _one(element, "inertia", where)
+    if mass_element is None or inertia_element is None:
+        raise URDFError(f"{where} needs a <mass> and an <inertia>")
+    mass = float(_read(mass_element, "value", 1, f"{where} <mass>")[0])
+    names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+    ixx, ixy, ixz, iyy, iyz, izz = (
+        float(_read(inertia_element, key, 1, f"{where} <inertia>")[0]) for key in names
+    )
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    return InertialSpec(xyz, rpy, mass, inertia)
+
+
+def _link(element: ET.Element, spec: LoopSpec) -> LinkSpec:
+    name = element.attrib["name"]
+    where = _link_words(name, spec.labels)
+    _only(element, ("inertial", "visual", "collision"), where)
+    inertial = _one(element, "inertial", where)
+    return LinkSpec(
+        name,
+        None if inertial is None else _inertial(inertial, where),
+        tuple(_shape(e, "visual", where, spec) for e in element.findall("visual")),
+        tuple(_shape(e, "collision", where, spec) for e in element.findall("collision")),
+    )
+
+
+def _joint(element: ET.Element) -> JointSpec:
+    name = element.attrib["name"]
+    where = f"joint {name!r}"
+    _only(element, ("parent", "child", "origin", "axis", "limit"), where)
+    kind = element.get("type", "")
+    if kind not in ("revolute", "continuous"):
+        raise URDFError(f"{where} has type={kind!r}; expected 'revolute' or 'continuous'")
+    links = []
+    for tag in ("parent", "child"):
+        found = _one(element, tag, where)
+        if found is None or "link" not in found.attrib:
+            raise URDFError(f"{where} needs a <{tag} link=...>")
+        links.append(found.attrib["link"])
+    _origin_of(element, where)
+    axis = _one(element, "axis", where)
+    if axis is not None:
+        _read(axis, "xyz", 3, f"{where} <axis>", hint="the joint's home axis")
+    limit = _one(element, "limit", where)
+    limits = None
+    if kind == "revolute":
+        if limit is None:
+            raise URDFError(
+                f"{where} is revolute without a <limit>; a joint without limits is continuous"
+            )
+        lower, upper, effort, velocity = (
+            float(_read(limit, key, 1, f"{where} <limit>")[0])
+            for key in ("lower", "upper", "effort", "velocity")
+        )
+        if effort < 0.0 or velocity < 0.0:
+            raise URDFError(
+                f"{where} <limit> has effort={limit.get('effort')!r} velocity="
+                f"{limit.get('velocity')!r}; expected numbers >= 0"
+            )
+        limits = (lower, upper)
+    elif limit is not None:
+        raise URDFError(f"{where} is continuous but has a <limit>; a joint with limits is revolute")
+    return JointSpec(name, kind, links[0], links[1], limits)
+
+
+def _link_words(name: str, labels: Sequence[str]) -> str:
+    """Link 'link_3' (stick CD), or the name alone for other links."""
+    match = re.fullmatch(r"link_(\d+)", name)
+    if match and int(match.group(1)) < len(labels):
+        k = int(match.group(1))
+        return f"link {name!r} (stick {labels[k - 1]}{labels[k]})"
+    return f"link {name!r}"
+
+
+def _names(names: Sequence[str]) -> str:
+    return ", ".join(repr(name) for name in names) or "none"
+
+
+def read_tree(urdf_text: str, spec: LoopSpec) -> TreeSpec:
+    """Read and check the links and joints of a URDF against its ``<lkm:loop>`` element.
+
+    Only what :func:`build_urdf` writes passes, before any URDF parser sees the
+    text: materials with colours, the links link_0 .. link_{n-1} and the ghost
+    of the closed link, the joints the loop element lists with the parents and
+    children of its tree layout, revolute joints with limits and continuous ones
+    without. Each link holds an inertial and only cylinders and spheres (no
+    meshes or other files); the ghost holds nothing. Every number is finite.
+    :func:`check_geometry` then compares the values with the knot.
+
+    Raises:
+        URDFError: Naming the link or joint and the offending value.
+    """
+    root = _root(urdf_text)
+    layout = loop_layout(spec)
+    n = layout.n
+    if root.tag != "robot":
+        raise URDFError(f"the document's root is <{_tag(root)}>; a URDF's root is <robot>")
+    if root.get("version", "1.0") != "1.0":
+        raise URDFError(f"the <robot> has version={root.get('version')!r}; expected '1.0' or none")
+    links: dict[str, LinkSpec] = {}
+    joints: dict[str, JointSpec] = {}
+    for element in root:
+        if element.tag == _LOOP:
+            continue
+        if element.tag == "material":
+            _check_material(element, "the robot")
+            continue
+        if element.tag not in ("link", "joint"):
+            raise URDFError(
+                f"the URDF has a <{_tag(element)}> element; an lkm-pin file has only <material>, "
+                "<link>, <joint> and <lkm:loop> elements"
+            )
+        kind = element.tag
+        name = element.get("name")
+        if name is None:
+            raise URDFError(f"the URDF has a <{kind}> without a name")
+        table: dict[str, LinkSpec] | dict[str, JointSpec] = links if kind == "link" else joints
+        if name in table:
+            raise URDFError(f"the URDF has two {kind}s named {name!r}")
+        if kind == "link":
+            links[name] = _link(element, spec)
+        else:
+            joints[name] = _joint(element)
+    closed = layout.closed_link
+    expected_links = [link_name(k) for k in range(n)] + [ghost_name(closed)]
+    missing = [name for name in expected_links if name not in links]
+    extra = [name for name in links if name not in expected_links]
+    if missing or extra:
+        raise URDFError(
+            f"the URDF's links are not those of its {n}-joint <lkm:loop> cut at {spec.cut}: "
+            f"missing {_names(missing)}; unexpected {_names(extra)} (expected link_0 .. "
+            f"link_{n - 1} and {ghost_name(closed)!r})"
+        )
+    missing = [name for name in spec.joint_names if name not in joints]
+    extra = [name for name in joints if name not in spec.joint_names]
+    if missing or extra:
+        raise URDFError(
+            f"the URDF's joints are not those its <lkm:loop> lists: missing {_names(missing)}; "
+            f"unexpected {_names(extra)}"
+        )
+    for j, name in enumerate(spec.joint_names):
+        if j == layout.cut:
+            parent, child = link_name(j), ghost_name(closed)
+        elif layout.is_reversed(j):
+            parent, child = link_name((j + 1) % n), link_name(j)
+        else:
+            parent, child = link_name(j), link_name((j + 1) % n)
+        joint = joints[name]
+        if (joint.parent, joint.child) != (parent, child):
+            raise URDFError(
+                f"joint {name!r} (joint {spec.labels[j]}) links {joint.parent!r} to "
+                f"{joint.child!r}; expected {parent!r} to {child!r} (cut at {spec.cut}, "
+                f"link {layout.fixed_link} fixed)"
+            )
+    ghost = links[ghost_name(closed)]
+    if ghost.inertial is not None or ghost.visual or ghost.collision:
+        raise URDFError(
+            f"link {ghost.name!r} has an inertial or shapes; the ghost of link {closed} is "
+            "massless and has no geometry"
+        )
+    for k in range(n):
+        if links[link_name(k)].inertial is None:
+            raise URDFError(
+                f"{_link_words(link_name(k), spec.labels)} has no <inertial>; expected that of "
+                "its solid cylinder"
+            )
+    return TreeSpec(layout, links, joints)
+
+
+def _vec_words(x: NDArray[np.float64]) -> str:
+    return "(" + ", ".join(f"{v + 0.0:.10g}" for v in x) + ")"
+
+
+def _close(value: float, expected: float) -> bool:
+    return abs(value - expected) <= VALUE_TOLERANCE * abs(expected)
+
+
+def check_geometry(
+    tree: TreeSpec,
+    spec: LoopSpec,
+    knot: LatticeKnot,
+    frames: Mapping[str, pin.SE3],
+) -> None:
+    """Check each link's shapes and inertial against what :func:`build_urdf` writes.
+
+    Each link's visual and collision elements must be exactly one cylinder along
+    its stick (centre at the stick's midpoint, radius the loop element's
+    ``link_radius``, length the stick's) and a sphere of radius ``joint_radius``
+    at each joint it carries (:func:`sphere_joints`); its inertial that of a
+    solid cylinder of the loop element's density. Radii, lengths, masses and
+    inertias agree within :data:`VALUE_TOLERANCE` (relative), positions within
+    ``GEOMETRY_TOLERANCE`` times the longest stick, directions within
+    ``GEOMETRY_TOLERANCE``.
+
+    Args:
+        tree: The file's links (:func:`read_tree`).
+        spec: Its ``<lkm:loop>`` element.
+        knot: The knot its joints describe.
+        frames: Each link frame's placement at home, in the fixed frame at joint A.
+
+    Raises:
+        URDFError: Naming the link, the element and the value that differ, and
+            the value expected (in the link frame, as the file writes it).
+    """
+    layout = tree.layout
+    n = knot.n
+    atol = GEOMETRY_TOLERANCE * knot.scale
+    spheres = sphere_joints(layout)
+    for k in range(n):
+        name = link_name(k)
+        link = tree.links[name]
+        where = _link_words(name, knot.labels)
+        frame = frames[name]
+        inverse = frame.inverse()
+        stick = knot.sticks[(k - 1) % n]
+        length = float(np.linalg.norm(stick))
+        midpoint = knot.vertices[(k - 1) % n] + 0.5 * stick
+        direction = stick / length
+        for tag, shapes in (("visual", link.visual), ("collision", link.collision)):
+            cylinders = [s for s in shapes if s.kind == "cylinder"]
+            balls = [s for s in shapes if s.kind == "sphere"]
+            if len(cylinders) != 1:
+                raise URDFError(
+                    f"{where} has {len(cylinders)} {tag} cylinders; expected one, the stick "
+                    f"(radius {spec.link_radius:g}, length {length:g})"
+                )
+            cylinder = cylinders[0]
+            what = f"{where} {tag} cylinder {cylinder.name!r}"
+            if not _close(cylinder.radius, spec.link_radius):
+                raise URDFError(
+                    f"{what} has radius {cylinder.radius:g}; expected the <lkm:loop> link_radius "
+                    f"{spec.link_radius:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                )
+            if not _close(cylinder.length, length):
+                raise URDFError(
+                    f"{what} has length {cylinder.length:g}; expected the stick length "
+                    f"{length:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                )
+            placement = frame * pin.SE3(pin.rpy.rpyToMatrix(cylinder.rpy), cylinder.xyz)
+            if np.linalg.norm(placement.translation - midpoint) > atol:
+                raise URDFError(
+                    f"{what} has origin xyz {_vec_words(cylinder.xyz)}; expected the stick's "
+                    f"midpoint {_vec_words(inverse.act(midpoint))}"
+                )
+            if np.linalg.norm(np.cross(placement.rotation[:, 2], direction)) > GEOMETRY_TOLERANCE:
+                raise URDFError(
+                    f"{what} has origin rpy {_vec_words(cylinder.rpy)}, which puts its axis along "
+                    f"{_vec_words(frame.rotation.T @ placement.rotation[:, 2])}; expected along "
+                    f"the stick {_vec_words(frame.rotation.T @ direction)} (rpy "
+                    f"{_vec_words(np.array(_CYLINDER_RPY[int(np.argmax(np.abs(stick)))]))})"
+                )
+            joints = spheres[k]
+            if len(balls) != len(joints):
+                raise URDFError(
+                    f"{where} has {len(balls)} {tag} spheres; expected {len(joints)}, of radius "
+                    f"{spec.joint_radius:g} at joint(s) {', '.join(knot.labels[j] for j in joints)}"
+                )
+            centres = [(frame * pin.SE3(np.eye(3), ball.xyz)).translation for ball in balls]
+            for j in joints:
+                t = int(np.argmin([np.linalg.norm(c - knot.vertices[j]) for c in centres]))
+                ball = balls[t]
+                what = f"{where} {tag} sphere {ball.name!r}"
+                if np.linalg.norm(centres[t] - knot.vertices[j]) > atol:
+                    raise URDFError(
+                        f"{what} has origin xyz {_vec_words(ball.xyz)}; expected joint "
+                        f"{knot.labels[j]} at {_vec_words(inverse.act(knot.vertices[j]))}"
+                    )
+                if not _close(ball.radius, spec.joint_radius):
+                    raise URDFError(
+                        f"{what} has radius {ball.radius:g}; expected the <lkm:loop> joint_radius "
+                        f"{spec.joint_radius:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                    )
+                centres[t] = np.full(3, np.inf)  # each sphere stands for one joint
+        _check_inertial(link, where, spec, knot, k, frame)
+
+
+def _check_inertial(
+    link: LinkSpec, where: str, spec: LoopSpec, knot: LatticeKnot, k: int, frame: pin.SE3
+) -> None:
+    inertial = link.inertial
+    assert inertial is not None  # read_tree requires one
+    mass, centre, moments = stick_inertia(knot, k, spec.link_radius, spec.density)
+    solid = (
+        f"that of a solid cylinder of radius {spec.link_radius:g} and density {spec.density:g} "
+        f"(relative tolerance {VALUE_TOLERANCE:g})"
+    )
+    where = f"{where} <inertial>"
+    if not _close(inertial.mass, mass):
+        raise URDFError(f"{where} has mass {inertial.mass:g}; expected {mass:g}, {solid}")
+    placement = frame * pin.SE3(pin.rpy.rpyToMatrix(inertial.rpy), inertial.xyz)
+    if np.linalg.norm(placement.translation - centre) > GEOMETRY_TOLERANCE * knot.scale:
+        raise URDFError(
+            f"{where} has origin xyz {_vec_words(inertial.xyz)}; expected the stick's midpoint "
+            f"{_vec_words(frame.inverse().act(centre))}"
+        )
+    rotation = placement.rotation
+    expected = rotation.T @ np.diag(moments) @ rotation
+    if np.abs(inertial.inertia - expected).max() > VALUE_TOLERANCE * max(moments):
+        entries = [("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2)]
+        entries.append(("izz", 2, 2))
+        given = " ".join(f"{key}={inertial.inertia[r, c]:g}" for key, r, c in entries)
+        wanted = " ".join(f"{key}={expected[r, c] + 0.0:g}" for key, r, c in entries)
+        raise URDFError(f"{where} has {given}; expected {wanted}, {solid}")
