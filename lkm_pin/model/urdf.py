@@ -25,6 +25,13 @@ and the inertia of a solid cylinder of the given density.
 
 Joints without limits are URDF ``continuous`` joints; joints with limits are
 ``revolute`` joints whose ``<limit>`` holds the bounds [rad].
+
+A file read back is held to that: :func:`read_loop` and :func:`read_tree`
+check the closure element, the links, joints, shapes and every number in the
+XML itself, before any URDF parser sees the text (a mesh or any other file
+reference is rejected there, so no parser opens a file), and
+:func:`check_geometry` compares each link's shapes and inertial with the
+knot that the parsed joints describe.
 """
 
 from __future__ import annotations
@@ -682,8 +689,8 @@ def _shape(element: ET.Element, tag: str, link: str, spec: LoopSpec) -> ShapeSpe
     geometry = element.findall("geometry")
     shapes = [shape for g in geometry for shape in g]
     expected = (
-        f"a cylinder of radius {spec.link_radius:g} along the stick and spheres of radius "
-        f"{spec.joint_radius:g} at its joints, as lkm-pin writes (no other shapes, no files)"
+        f"a cylinder of radius {spec.link_radius:.10g} along the stick and spheres of radius "
+        f"{spec.joint_radius:.10g} at its joints, as lkm-pin writes (no other shapes, no files)"
     )
     if len(geometry) != 1 or len(shapes) != 1:
         raise URDFError(
@@ -693,13 +700,13 @@ def _shape(element: ET.Element, tag: str, link: str, spec: LoopSpec) -> ShapeSpe
     shape = shapes[0]
     if shape.tag == "cylinder":
         where = f"{link} {tag} cylinder{label}"
-        hint = f"the <lkm:loop> link_radius {spec.link_radius:g}"
+        hint = f"the <lkm:loop> link_radius {spec.link_radius:.10g}"
         radius = float(_read(shape, "radius", 1, where, hint=hint)[0])
         length = float(_read(shape, "length", 1, where, hint="the stick length")[0])
         return ShapeSpec(name, "cylinder", xyz, rpy, radius, length)
     if shape.tag == "sphere":
         where = f"{link} {tag} sphere{label}"
-        hint = f"the <lkm:loop> joint_radius {spec.joint_radius:g}"
+        hint = f"the <lkm:loop> joint_radius {spec.joint_radius:.10g}"
         radius = float(_read(shape, "radius", 1, where, hint=hint)[0])
         return ShapeSpec(name, "sphere", xyz, rpy, radius, 0.0)
     attributes = "".join(f" {key}={value!r}" for key, value in shape.attrib.items())
@@ -934,19 +941,19 @@ def check_geometry(
             if len(cylinders) != 1:
                 raise URDFError(
                     f"{where} has {len(cylinders)} {tag} cylinders; expected one, the stick "
-                    f"(radius {spec.link_radius:g}, length {length:g})"
+                    f"(radius {spec.link_radius:.10g}, length {length:.10g})"
                 )
             cylinder = cylinders[0]
             what = f"{where} {tag} cylinder {cylinder.name!r}"
             if not _close(cylinder.radius, spec.link_radius):
                 raise URDFError(
-                    f"{what} has radius {cylinder.radius:g}; expected the <lkm:loop> link_radius "
-                    f"{spec.link_radius:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                    f"{what} has radius {cylinder.radius:.10g}; expected the <lkm:loop> "
+                    f"link_radius {spec.link_radius:.10g} (relative tolerance {VALUE_TOLERANCE:g})"
                 )
             if not _close(cylinder.length, length):
                 raise URDFError(
-                    f"{what} has length {cylinder.length:g}; expected the stick length "
-                    f"{length:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                    f"{what} has length {cylinder.length:.10g}; expected the stick length "
+                    f"{length:.10g} (relative tolerance {VALUE_TOLERANCE:g})"
                 )
             placement = frame * pin.SE3(pin.rpy.rpyToMatrix(cylinder.rpy), cylinder.xyz)
             if np.linalg.norm(placement.translation - midpoint) > atol:
@@ -965,7 +972,8 @@ def check_geometry(
             if len(balls) != len(joints):
                 raise URDFError(
                     f"{where} has {len(balls)} {tag} spheres; expected {len(joints)}, of radius "
-                    f"{spec.joint_radius:g} at joint(s) {', '.join(knot.labels[j] for j in joints)}"
+                    f"{spec.joint_radius:.10g} at joint(s) "
+                    + ", ".join(knot.labels[j] for j in joints)
                 )
             centres = [(frame * pin.SE3(np.eye(3), ball.xyz)).translation for ball in balls]
             for j in joints:
@@ -979,8 +987,9 @@ def check_geometry(
                     )
                 if not _close(ball.radius, spec.joint_radius):
                     raise URDFError(
-                        f"{what} has radius {ball.radius:g}; expected the <lkm:loop> joint_radius "
-                        f"{spec.joint_radius:g} (relative tolerance {VALUE_TOLERANCE:g})"
+                        f"{what} has radius {ball.radius:.10g}; expected the <lkm:loop> "
+                        f"joint_radius {spec.joint_radius:.10g} (relative tolerance "
+                        f"{VALUE_TOLERANCE:g})"
                     )
                 centres[t] = np.full(3, np.inf)  # each sphere stands for one joint
         _check_inertial(link, where, spec, knot, k, frame)
@@ -993,12 +1002,12 @@ def _check_inertial(
     assert inertial is not None  # read_tree requires one
     mass, centre, moments = stick_inertia(knot, k, spec.link_radius, spec.density)
     solid = (
-        f"that of a solid cylinder of radius {spec.link_radius:g} and density {spec.density:g} "
-        f"(relative tolerance {VALUE_TOLERANCE:g})"
+        f"that of a solid cylinder of radius {spec.link_radius:.10g} and density "
+        f"{spec.density:.10g} (relative tolerance {VALUE_TOLERANCE:g})"
     )
     where = f"{where} <inertial>"
     if not _close(inertial.mass, mass):
-        raise URDFError(f"{where} has mass {inertial.mass:g}; expected {mass:g}, {solid}")
+        raise URDFError(f"{where} has mass {inertial.mass:.10g}; expected {mass:.10g}, {solid}")
     placement = frame * pin.SE3(pin.rpy.rpyToMatrix(inertial.rpy), inertial.xyz)
     if np.linalg.norm(placement.translation - centre) > GEOMETRY_TOLERANCE * knot.scale:
         raise URDFError(
@@ -1010,6 +1019,6 @@ def _check_inertial(
     if np.abs(inertial.inertia - expected).max() > VALUE_TOLERANCE * max(moments):
         entries = [("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2)]
         entries.append(("izz", 2, 2))
-        given = " ".join(f"{key}={inertial.inertia[r, c]:g}" for key, r, c in entries)
-        wanted = " ".join(f"{key}={expected[r, c] + 0.0:g}" for key, r, c in entries)
+        given = " ".join(f"{key}={inertial.inertia[r, c]:.10g}" for key, r, c in entries)
+        wanted = " ".join(f"{key}={expected[r, c] + 0.0:.10g}" for key, r, c in entries)
         raise URDFError(f"{where} has {given}; expected {wanted}, {solid}")
