@@ -370,6 +370,37 @@ def test_the_unmodified_file_reaches_the_geometry_parse(committed, geometry_pars
         LoopModel.from_urdf(committed)
 
 
+def test_pinocchio_reads_the_document_as_checked(committed, capfd):
+    """Attribute values as the XML parser normalises them: a literal tab separates numbers.
+
+    The check reads a literal tab in an attribute as a space (XML normalisation);
+    the C++ parser is given the checked document, so it does too and prints nothing.
+    """
+    old = '<origin xyz="75.0 0.0 0.0" rpy="0.0 0.0 0.0" />'
+    assert old in committed
+    text = committed.replace(old, '<origin xyz="75.0\t0.0  0.0" rpy="0.0 0.0 0.0" />')
+    robot = lkm_pin.KnotManipulator.from_urdf(text)
+    assert robot.clearance().distance == pytest.approx(45.0)
+    assert capfd.readouterr().err == ""
+    # A tab written as a character reference stays a tab, which the C++ parser rejects.
+    message = _rejected(committed.replace(old, '<origin xyz="75.0&#9;0.0 0.0" />'), capfd)
+    assert "'link_3'" in message and "'75.0\\t0.0 0.0'" in message
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        (b"\xff\xfe<robot/>", "not UTF-8"),
+        ("\ud800", "not valid Unicode"),
+        ("<robot>&bogus;</robot>", "not a valid XML document"),
+    ],
+)
+def test_undecodable_text_is_a_urdf_error(text, match):
+    """Bytes that are not UTF-8 and text that cannot be encoded are URDFErrors."""
+    with pytest.raises(URDFError, match=match):
+        LoopModel.from_urdf(text)
+
+
 @pytest.mark.parametrize("fixed_link", [0, 5])
 def test_round_trips_for_every_cut_load(paper_knot, fixed_link):
     """Files written for every cut (and another fixed link) load with all 54 collision pairs."""
@@ -396,24 +427,21 @@ def test_an_equivalent_cylinder_orientation_loads(committed):
     assert lkm_pin.KnotManipulator.from_urdf(text).clearance().distance == pytest.approx(45.0)
 
 
-def test_no_file_is_opened_for_a_mesh(tmp_path, committed):
-    """A mesh naming a FIFO is rejected without opening it (opening would block forever)."""
+@pytest.mark.parametrize("where", ["collision", "visual"])
+def test_meshes_are_rejected_before_any_urdf_parser(tmp_path, committed, monkeypatch, where):
+    """No Pinocchio URDF parser is called for a file with a mesh, so none opens its file."""
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("a URDF parser read a file with a mesh")
+
+    monkeypatch.setattr(pin, "buildModelFromXML", forbidden)
+    monkeypatch.setattr(pin, "buildGeomFromUrdfString", forbidden)
     fifo = tmp_path / "mesh.stl"
     os.mkfifo(fifo)
-    text = _edited(committed, _shape(f'<mesh filename="{fifo}" />'))
-    script = (
-        "import lkm_pin, sys\n"
-        "try:\n"
-        f"    lkm_pin.KnotManipulator.from_urdf(open({str(tmp_path / 'bad.urdf')!r}).read())\n"
-        "except lkm_pin.URDFError as exc:\n"
-        "    print(exc)\n"
-    )
-    (tmp_path / "bad.urdf").write_text(text)
-    result = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
-    )
-    assert result.returncode == 0, result.stderr
-    assert str(fifo) in result.stdout and "link_3" in result.stdout
+    for filename in ("/etc/hostname", "../../etc/passwd", "/dev/zero", str(fifo)):
+        text = _edited(committed, _shape(f'<mesh filename="{filename}" />', tag=where))
+        with pytest.raises(URDFError, match=f"link 'link_3'.* {where} .*{filename}"):
+            LoopModel.from_urdf(text)
 
 
 @pytest.mark.parametrize(
@@ -480,3 +508,32 @@ def test_interference_error_with_a_radius_that_fits_names_it():
     message = str(InterferenceError(("LA", "BC"), -2.0, 26.0, 25.0))
     assert "the largest radius that fits is 25 (valid: 0 < link_radius < 25)" in message
     assert np.isclose(InterferenceError(("LA", "BC"), -2.0, 26.0, 25.0).largest_radius, 25.0)
+
+
+BAD_NUMBERS = ("nan", "inf", "-inf", "", "abc", "1e400", "2.5 ", "1 2", "0x1", "1_0", "+")
+
+
+def _numeric(value: str) -> bool:
+    try:
+        return bool(value.split()) and all(np.isfinite(float(word)) for word in value.split())
+    except ValueError:
+        return False
+
+
+def test_every_number_of_the_file_is_checked(committed, capfd):
+    """Each numeric attribute of the file, spoiled in turn, is one URDFError on one line."""
+    root = ET.fromstring(committed)
+    numeric = [
+        (index, key)
+        for index, element in enumerate(root.iter())
+        for key, value in element.attrib.items()
+        if key not in ("name", "label", "knot") and _numeric(value)
+    ]
+    assert len(numeric) > 300
+    for count, (index, key) in enumerate(numeric):
+        spoiled = ET.fromstring(committed)
+        element = list(spoiled.iter())[index]
+        value = BAD_NUMBERS[count % len(BAD_NUMBERS)]
+        element.set(key, value)
+        message = _rejected(ET.tostring(spoiled, encoding="unicode"), capfd)
+        assert f"{key}={value!r}" in message, (element.tag, key, value, message)

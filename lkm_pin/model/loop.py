@@ -177,14 +177,18 @@ class LoopModel:
             InterferenceError: If two non-adjacent sticks touch at home.
         """
         if isinstance(urdf_text, bytes):
-            urdf_text = urdf_text.decode()
+            try:
+                urdf_text = urdf_text.decode()
+            except UnicodeDecodeError as exc:
+                raise URDFError(f"the URDF bytes are not UTF-8 text: {exc.reason}") from None
         if not isinstance(urdf_text, str):
             raise URDFError(f"expected URDF text (str or bytes), got {type(urdf_text).__name__}")
         spec = read_loop(urdf_text)
-        # Links, joints, shapes and numbers are checked before any URDF parser reads them.
+        # Links, joints, shapes and numbers are checked before any URDF parser reads them,
+        # and the parsers read the document as checked (tree.text).
         tree = read_tree(urdf_text, spec)
-        model = _parsed(pin.buildModelFromXML, urdf_text)
-        loop = _assemble(spec, tree, model, urdf_text)
+        model = _parsed(pin.buildModelFromXML, tree.text)
+        loop = _assemble(spec, tree, model)
         loop._check_home()
         return loop, spec.active
 
@@ -390,7 +394,7 @@ def _parsed(parse: Callable[..., _Parsed], *args: object) -> _Parsed:
         raise URDFError(f"Pinocchio cannot parse the URDF: {detail}") from None
 
 
-def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model, urdf_text: str) -> LoopModel:
+def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model) -> LoopModel:
     """Check the parsed model and the file's geometry against its ``<lkm:loop>`` element.
 
     The knot comes from the joints' home placements; the file's shapes and
@@ -475,7 +479,7 @@ def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model, urdf_text: str) 
         oMf = data.oMf[model.getFrameId(link_name(k), pin.FrameType.BODY)]
         links[link_name(k)] = pin.SE3(oMf.rotation, oMf.translation - placed[0])
     check_geometry(tree, spec, knot, links)
-    collision = _parsed(pin.buildGeomFromUrdfString, model, urdf_text, pin.GeometryType.COLLISION)
+    collision = _parsed(pin.buildGeomFromUrdfString, model, tree.text, pin.GeometryType.COLLISION)
     geometry, pair_links = _capsules(model, collision, n)
     return LoopModel(
         knot=knot,

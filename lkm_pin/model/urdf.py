@@ -29,9 +29,10 @@ Joints without limits are URDF ``continuous`` joints; joints with limits are
 A file read back is held to that: :func:`read_loop` and :func:`read_tree`
 check the closure element, the links, joints, shapes and every number in the
 XML itself, before any URDF parser sees the text (a mesh or any other file
-reference is rejected there, so no parser opens a file), and
+reference is rejected there, so no parser opens a file);
 :func:`check_geometry` compares each link's shapes and inertial with the
-knot that the parsed joints describe.
+knot that the parsed joints describe. The parsers are given the document as
+checked (:attr:`TreeSpec.text`).
 """
 
 from __future__ import annotations
@@ -392,19 +393,24 @@ class LoopSpec:
 #: equal what :func:`build_urdf` writes for the knot the file describes.
 VALUE_TOLERANCE = 1e-9
 
-#: A decimal number as the URDF parser reads it (no nan, inf, hex or digit separators).
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: A decimal number (no nan, inf, hex, digit separators or surrounding white space).
+_NUMBER = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+#: A scalar attribute, and a vector attribute: numbers separated by spaces only, as
+#: the URDF parser splits them.
+_SCALAR = re.compile(_NUMBER)
+_VECTOR = re.compile(f" *{_NUMBER}(?: +{_NUMBER})* *")
 
 _LOOP = f"{{{NAMESPACE}}}loop"
 
 
 def _numbers(text: str | None, count: int) -> NDArray[np.float64] | None:
-    """``count`` finite decimal numbers separated by white space, or None."""
-    words = (text or "").split()
-    if len(words) != count or not all(_NUMBER.fullmatch(w) for w in words):
+    """``count`` finite decimal numbers (one without spaces, more separated by spaces), or None."""
+    if text is None or not (_SCALAR if count == 1 else _VECTOR).fullmatch(text):
         return None
-    values = np.array([float(w) for w in words])
-    return values if np.isfinite(values).all() else None
+    values = [float(w) for w in text.split()]
+    if len(values) != count:
+        return None
+    return np.array(values) if all(math.isfinite(v) for v in values) else None
 
 
 def _read(
@@ -448,6 +454,8 @@ def _positive(element: ET.Element, attribute: str, where: str) -> float:
 def _root(urdf_text: str) -> ET.Element:
     try:
         return ET.fromstring(urdf_text.encode())
+    except UnicodeEncodeError as exc:
+        raise URDFError(f"the URDF text is not valid Unicode: {exc.reason}") from None
     except ET.ParseError as exc:
         raise URDFError(f"not a valid XML document: {exc}") from None
 
@@ -626,11 +634,15 @@ class TreeSpec:
         layout: The tree layout the loop element describes.
         links: By name: link_0 .. link_{n-1} and the ghost of the closed link.
         joints: By name: the joints the loop element lists.
+        text: The document as checked, serialised again: the text to give the URDF
+            parsers, so that they read what was checked (attribute values as an
+            XML parser normalises them, entities expanded, comments dropped).
     """
 
     layout: TreeLayout
     links: Mapping[str, LinkSpec]
     joints: Mapping[str, JointSpec]
+    text: str
 
 
 def _only(element: ET.Element, allowed: Sequence[str], where: str) -> None:
@@ -803,8 +815,10 @@ def read_tree(urdf_text: str, spec: LoopSpec) -> TreeSpec:
     of the closed link, the joints the loop element lists with the parents and
     children of its tree layout, revolute joints with limits and continuous ones
     without. Each link holds an inertial and only cylinders and spheres (no
-    meshes or other files); the ghost holds nothing. Every number is finite.
-    :func:`check_geometry` then compares the values with the knot.
+    meshes or other files); the ghost holds nothing. Every number is a finite
+    decimal number (vectors separated by spaces). :func:`check_geometry` then
+    compares the values with the knot; the URDF parsers are given
+    :attr:`TreeSpec.text`, the document as checked.
 
     Raises:
         URDFError: Naming the link or joint and the offending value.
@@ -872,10 +886,19 @@ def read_tree(urdf_text: str, spec: LoopSpec) -> TreeSpec:
                 f"link {layout.fixed_link} fixed)"
             )
     ghost = links[ghost_name(closed)]
-    if ghost.inertial is not None or ghost.visual or ghost.collision:
+    held = [
+        f"<{tag}>"
+        for tag, present in (
+            ("inertial", ghost.inertial is not None),
+            ("visual", bool(ghost.visual)),
+            ("collision", bool(ghost.collision)),
+        )
+        if present
+    ]
+    if held:
         raise URDFError(
-            f"link {ghost.name!r} has an inertial or shapes; the ghost of link {closed} is "
-            "massless and has no geometry"
+            f"link {ghost.name!r} has {', '.join(held)}; expected nothing: the ghost of link "
+            f"{closed} is massless and has no geometry"
         )
     for k in range(n):
         if links[link_name(k)].inertial is None:
@@ -883,11 +906,15 @@ def read_tree(urdf_text: str, spec: LoopSpec) -> TreeSpec:
                 f"{_link_words(link_name(k), spec.labels)} has no <inertial>; expected that of "
                 "its solid cylinder"
             )
-    return TreeSpec(layout, links, joints)
+    return TreeSpec(layout, links, joints, ET.tostring(root, encoding="unicode"))
 
 
 def _vec_words(x: NDArray[np.float64]) -> str:
     return "(" + ", ".join(f"{v + 0.0:.10g}" for v in x) + ")"
+
+
+def _named(kind: str, name: str) -> str:
+    return f"{kind} {name!r}" if name else kind
 
 
 def _close(value: float, expected: float) -> bool:
@@ -944,7 +971,7 @@ def check_geometry(
                     f"(radius {spec.link_radius:.10g}, length {length:.10g})"
                 )
             cylinder = cylinders[0]
-            what = f"{where} {tag} cylinder {cylinder.name!r}"
+            what = f"{where} {tag} {_named('cylinder', cylinder.name)}"
             if not _close(cylinder.radius, spec.link_radius):
                 raise URDFError(
                     f"{what} has radius {cylinder.radius:.10g}; expected the <lkm:loop> "
@@ -961,10 +988,11 @@ def check_geometry(
                     f"{what} has origin xyz {_vec_words(cylinder.xyz)}; expected the stick's "
                     f"midpoint {_vec_words(inverse.act(midpoint))}"
                 )
-            if np.linalg.norm(np.cross(placement.rotation[:, 2], direction)) > GEOMETRY_TOLERANCE:
+            axis = placement.rotation[:, 2]
+            if np.linalg.norm(axis - (axis @ direction) * direction) > GEOMETRY_TOLERANCE:
                 raise URDFError(
                     f"{what} has origin rpy {_vec_words(cylinder.rpy)}, which puts its axis along "
-                    f"{_vec_words(frame.rotation.T @ placement.rotation[:, 2])}; expected along "
+                    f"{_vec_words(frame.rotation.T @ axis)}; expected along "
                     f"the stick {_vec_words(frame.rotation.T @ direction)} (rpy "
                     f"{_vec_words(np.array(_CYLINDER_RPY[int(np.argmax(np.abs(stick)))]))})"
                 )
@@ -979,7 +1007,7 @@ def check_geometry(
             for j in joints:
                 t = int(np.argmin([np.linalg.norm(c - knot.vertices[j]) for c in centres]))
                 ball = balls[t]
-                what = f"{where} {tag} sphere {ball.name!r}"
+                what = f"{where} {tag} {_named('sphere', ball.name)}"
                 if np.linalg.norm(centres[t] - knot.vertices[j]) > atol:
                     raise URDFError(
                         f"{what} has origin xyz {_vec_words(ball.xyz)}; expected joint "
