@@ -6,6 +6,7 @@ checked against an exhaustive enumeration where one is feasible.
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 
@@ -122,7 +123,7 @@ def test_every_catalogue_knot_describes_itself_truthfully():
     for name in catalog.names():
         knot = catalog.get(name)
         words = catalog.description(name).split()
-        for before, after in zip(words, words[1:], strict=False):
+        for before, after in itertools.pairwise(words):
             if after == "sticks" and before.isdigit():
                 assert int(before) == knot.n, (name, catalog.description(name))
 
