@@ -233,6 +233,8 @@ def sample(
                 "limits", limits, f"None or an ({loop.n}, 2) array of joint limits [rad]"
             )
         loop = loop.replace(limits=table)
+    _hull_tools()
+    compute_end_effector_placement(loop, actuation)  # this process's engine, for the summary
     rng = np.random.default_rng(seed)
     targets = rng.uniform(-1.0, 1.0, (n, count)) * half
     chunks = [targets[i : i + CHUNK] for i in range(0, n, CHUNK)]
@@ -310,13 +312,23 @@ def _collect(
     )
 
 
-def _hull_volume(points: NDArray[np.float64]) -> float:
-    if len(points) < 4:
-        return 0.0
+def _hull_tools() -> tuple[type, type]:
+    """The convex hull class of scipy and its error, imported before the work starts.
+
+    So an interrupted run is summarised at once, and a missing scipy is
+    reported before any sample is drawn.
+    """
     try:
         from scipy.spatial import ConvexHull, QhullError
     except ImportError as exc:  # pragma: no cover - scipy is in the workspace extra
         raise LKMError("workspace summaries need scipy: pip install lkm-pin[workspace]") from exc
+    return ConvexHull, QhullError
+
+
+def _hull_volume(points: NDArray[np.float64]) -> float:
+    if len(points) < 4:
+        return 0.0
+    ConvexHull, QhullError = _hull_tools()
     try:
         return float(ConvexHull(points).volume)
     except QhullError:  # all points in a plane or a line
