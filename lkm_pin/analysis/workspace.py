@@ -28,6 +28,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -312,7 +313,7 @@ def _collect(
     )
 
 
-def _hull_tools() -> tuple[type, type]:
+def _hull_tools() -> tuple[Any, type[Exception]]:
     """The convex hull class of scipy and its error, imported before the work starts.
 
     So an interrupted run is summarised at once, and a missing scipy is
