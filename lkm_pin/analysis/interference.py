@@ -4,14 +4,19 @@ Each stick is the capsule of its segment and the stick radius r: the set of
 points within r of the segment between its two joints. The URDF carries the
 stick as a ``<cylinder>`` of radius r and the stick's length (URDF has no
 capsule); the Pinocchio ``GeometryModel`` built from that collision geometry
-replaces each stick cylinder by ``coal.Capsule(r, length)`` on the same frame,
-and holds one collision pair per pair of non-adjacent links (links k and k+1
-share joint k and always touch there), n (n - 3) / 2 pairs. Distances come from
-``pinocchio::computeDistances`` (coal's GJK/EPA), called by the engine; joint
+replaces each stick cylinder by ``coal.Capsule(r, length)`` on the same frame.
+The pairs that count are the n (n - 3) / 2 pairs of non-adjacent links (links
+k and k+1 share joint k and always touch there), in the pair order of
+``loop.pair_links`` (links (i, j) ascending); the geometry model holds no
+collision pairs and nothing is stored per pair. The engine computes a pair's
+distance with coal's capsule-capsule distance at the Pinocchio placements,
+and finds the smallest by culling: each capsule's axis-aligned box bounds it,
+and a sweep over the boxes computes only the pairs whose boxes are within
+the smallest distance found so far (plus the tie tolerance), so that the
+result is exactly that of all pairs, at a cost near linear in n. Joint
 spheres are markers and take no part. Pairs whose distances agree within
 the engine's ``tie_tolerance`` times the longest stick are a tie, decided by
-the pair order (links (i, j) ascending), so that the pair reported is the
-same on every machine.
+the pair order, so that the pair reported is the same on every machine.
 
 The clearance of a configuration is the smallest capsule distance
 

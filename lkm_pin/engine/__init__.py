@@ -68,7 +68,8 @@ DEFAULT_SETTINGS = Settings()
 DEFAULT_SETTINGS.closure_tolerance = CLOSURE_TOLERANCE
 
 #: Engines kept per loop model (the most recently used active sets); each holds
-#: its own copy of the Pinocchio model, data and capsules (about 0.8 MB for the trefoil).
+#: its own copy of the Pinocchio model, data and capsules (about 0.3 MB for the
+#: trefoil, 7 MB at 100 sticks, 90 MB at 400).
 ENGINES_PER_LOOP = 8
 
 _lock = threading.RLock()
@@ -88,7 +89,7 @@ def build_engine(loop: LoopModel, actuation: Actuation, settings: Settings | Non
         loop.weld,
         loop.geometry,
         list(loop.joint_ids),
-        [list(pair) for pair in loop.pair_links],
+        list(loop.capsule_links),
         loop.end_effector_frame,
         loop.scale,
         loop.limits,

@@ -13,8 +13,9 @@
 // order, in the fixed frame; Pinocchio's error and constraint Jacobian are in
 // its (v; w) order.
 //
-// Thread safety: an Engine owns one Pinocchio Data (and collision data); a
-// mutex serialises its calls, which run without the GIL.
+// Thread safety: an Engine owns its Pinocchio data (one for the solve, one
+// for the clearance) and its capsules' placements; a mutex serialises its
+// calls, which run without the GIL.
 
 #include <pinocchio/fwd.hpp>
 
@@ -39,12 +40,19 @@
 #include <pinocchio/algorithm/geometry.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
-#include <pinocchio/collision/distance.hpp>
+#include <pinocchio/collision/coal-pinocchio-conversions.hpp>
 #include <pinocchio/constraints.hpp>
 #include <pinocchio/multibody/data.hpp>
 #include <pinocchio/multibody/geometry.hpp>
 #include <pinocchio/multibody/model.hpp>
 #include <pinocchio/spatial/explog.hpp>
+
+#include <coal/BV/AABB.h>
+#include <coal/collision_data.h>
+#include <coal/distance_func_matrix.h>
+#include <coal/narrowphase/narrowphase.h>
+#include <coal/shape/geometric_shapes.h>
+#include <coal/shape/geometric_shapes_utility.h>
 
 namespace bp = boost::python;
 
@@ -117,7 +125,7 @@ enum class StopCause {
 
 struct Clearance {
   double distance = std::numeric_limits<double>::infinity();
-  int pair = -1;  // index into the engine's pair list
+  int pair = -1;  // index of the pair in pair order (links (i, j), i < j, ascending)
   int link1 = -1, link2 = -1;
 };
 
@@ -211,17 +219,392 @@ double wrap(double angle) {
   return std::atan2(s, c);
 }
 
+// ------------------------------------------------------------------ lean data
+
+// Pinocchio's Data of a model without the second-order derivatives of the
+// inverse dynamics. DataTpl(model) allocates and zeroes four nv x nv x nv
+// tensors (d2tau_dqdq, d2tau_dvdv, d2tau_dqdv, d2tau_dadq: 2 GB at nv = 400,
+// far more than all the rest), which only computeRNEASecondOrderDerivatives
+// uses; the engine never calls it. This sets every other member as
+// DataTpl(model) of Pinocchio 4.1 does (the release the engine is built
+// against, which the import checks) and leaves those four empty;
+// model.check(data) is checked on the result.
+pinocchio::Data lean_data(const pinocchio::Model& model) {
+  typedef pinocchio::Data Data;
+  typedef Data::Motion Motion;
+  typedef Data::Force Force;
+  typedef Data::Inertia Inertia;
+  typedef Data::Matrix6 Matrix6;
+  typedef Data::Matrix6x Matrix6x;
+  typedef Data::Matrix3x Matrix3x;
+  typedef Data::MatrixXs MatrixXs;
+  typedef Data::RowMatrixXs RowMatrixXs;
+  typedef Data::VectorXs VectorXs;
+  typedef Data::RowVectorXs RowVectorXs;
+  typedef Data::Vector3 Vector3;
+  typedef pinocchio::JointIndex JointIndex;
+  const std::size_t nj = std::size_t(model.njoints);
+  const int nv = model.nv, nvx = model.nvExtended;
+  Data d;
+  d.q_in = pinocchio::neutral(model);
+  d.v_in = d.a_in = d.tau_in = VectorXs::Zero(nv);
+  for (auto* m : {&d.a, &d.oa, &d.oa_drift, &d.oa_augmented, &d.a_gf, &d.oa_gf, &d.v, &d.ov})
+    m->assign(nj, Motion::Zero());
+  for (auto* f : {&d.f, &d.of, &d.of_augmented, &d.h, &d.oh}) f->assign(nj, Force::Zero());
+  d.oMi.assign(nj, Data::SE3::Identity());
+  d.liMi.assign(nj, Data::SE3::Identity());
+  d.tau = d.nle = d.g = VectorXs::Zero(nv);
+  d.oMf.assign(std::size_t(model.nframes), Data::SE3::Identity());
+  d.Ycrb.assign(nj, Inertia::Zero());
+  d.dYcrb.assign(nj, Inertia::Matrix6::Zero());
+  d.M = MatrixXs::Zero(nv, nv);
+  d.Minv = RowMatrixXs::Zero(nv, nv);
+  d.C = MatrixXs::Zero(nv, nv);
+  for (auto* m : {&d.dHdq, &d.dFdq, &d.dFdv, &d.dFda, &d.SDinv, &d.UDinv}) *m = Matrix6x::Zero(6, nv);
+  d.IS = MatrixXs::Zero(6, nv);
+  for (auto* m : {&d.vxI, &d.Ivx, &d.B}) m->assign(nj, Inertia::Matrix6::Zero());
+  d.oinertias.assign(nj, Inertia::Zero());
+  d.oYcrb.assign(nj, Inertia::Zero());
+  d.doYcrb.assign(nj, Inertia::Matrix6::Zero());
+  d.ddq = VectorXs::Zero(nv);
+  for (auto* m : {&d.Yaba, &d.oYaba, &d.oYaba_augmented, &d.oL, &d.oK})
+    m->assign(nj, Inertia::Matrix6::Zero());
+  d.u = VectorXs::Zero(nv);
+  d.Ag = d.dAg = Matrix6x::Zero(6, nv);
+  d.hg = d.dhg = Force::Zero();
+  d.Ig = Inertia::Zero();
+  d.Fcrb.assign(nj, Matrix6x::Zero(6, nv));
+  PINOCCHIO_COMPILER_DIAGNOSTIC_PUSH
+  PINOCCHIO_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+  d.lastChild.assign(nj, -1);
+  PINOCCHIO_COMPILER_DIAGNOSTIC_POP
+  d.nvSubtree.assign(nj, 0);
+  d.start_idx_v_fromRow.assign(std::size_t(nvx), -1);
+  d.end_idx_v_fromRow.assign(std::size_t(nvx), -1);
+  d.idx_vExtended_to_idx_v_fromRow.assign(std::size_t(nvx), -1);
+  d.U = MatrixXs::Identity(nv, nv);
+  d.D = d.Dinv = d.tmp = VectorXs::Zero(nv);
+  d.parents_fromRow.assign(std::size_t(nvx), -1);
+  d.mimic_parents_fromRow.assign(std::size_t(nvx), -1);
+  d.non_mimic_parents_fromRow.assign(std::size_t(nvx), -1);
+  d.supports_fromRow.assign(std::size_t(nv), std::vector<int>());
+  d.nvSubtree_fromRow.assign(std::size_t(nvx), -1);
+  d.J = d.dJ = d.ddJ = Matrix6x::Zero(6, nvx);
+  for (auto* m : {&d.psid, &d.psidd, &d.dVdq, &d.dAdq, &d.dAdv}) *m = Matrix6x::Zero(6, nv);
+  for (auto* m : {&d.dtau_dq, &d.dtau_dv, &d.ddq_dq, &d.ddq_dv, &d.ddq_dtau})
+    *m = RowMatrixXs::Zero(nv, nv);
+  d.iMf.assign(nj, Data::SE3::Identity());
+  for (auto* c : {&d.com, &d.vcom, &d.acom}) c->assign(nj, Vector3::Zero());
+  d.mass.assign(nj, -1.0);
+  d.Jcom = Matrix3x::Zero(3, nv);
+  d.kinetic_energy = d.potential_energy = d.mechanical_energy = 0.0;
+  d.sDUiJt = MatrixXs::Zero(nv, nv);
+  d.torque_residual = d.dq_after = VectorXs::Zero(nv);
+  d.staticRegressor = Matrix3x::Zero(3, 4 * (model.njoints - 1));
+  d.bodyRegressor = Data::BodyRegressorType::Zero();
+  d.jointTorqueRegressor = MatrixXs::Zero(nv, 10 * (model.njoints - 1));
+  d.kineticEnergyRegressor = d.potentialEnergyRegressor = RowVectorXs::Zero(10 * (model.njoints - 1));
+  d.KA.assign(nj, Matrix6x::Zero(6, 0));
+  d.LA.assign(nj, MatrixXs::Zero(0, 0));
+  d.lA.assign(nj, VectorXs::Zero(0));
+  d.lambdaA.assign(nj, VectorXs::Zero(0));
+  d.par_cons_ind.assign(nj, 0);
+  d.a_bias.assign(nj, Motion::Zero());
+  d.KAS.assign(nj, MatrixXs::Zero(0, 0));
+  d.kinematic_hessians.resize(6, nv, nv);
+  d.kinematic_hessians.setZero();
+  d.contact_chol = d.constraint_chol;
+  for (auto* m : {&d.extended_motion_propagator, &d.extended_motion_propagator2, &d.spatial_inv_inertia})
+    m->assign(nj, Matrix6::Zero());
+  d.accumulation_descendant.assign(nj, 0);
+  d.accumulation_ancestor.assign(nj, 0);
+  d.constraints_supported_dim.assign(nj, 0);
+  d.constraints_supported.assign(nj, {});
+  d.constraints_on_joint.assign(nj, {});
+  d.joint_neighbours.assign(nj, {});
+  d.joint_cross_coupling = decltype(d.joint_cross_coupling)(model.njoints, model.njoints);
+  d.joint_coupling_info = Data::MatrixXb::Zero(model.njoints, model.njoints);
+  d.projected_joint_cross_coupling =
+      decltype(d.projected_joint_cross_coupling)(model.njoints, model.njoints);
+  const int largest = *std::max_element(model.nvs.begin(), model.nvs.end());
+  d.joint_apparent_inertia = Data::DynamicMatrixStack(nj, std::size_t(largest * largest));
+  // The constructor's body: joint data, subtrees, the rows' parents and supports.
+  d.joints.reserve(nj);
+  for (JointIndex i = 0; i < nj; ++i) {
+    d.joints.push_back(pinocchio::CreateJointData<double, 0, pinocchio::JointCollectionDefaultTpl>::run(
+        model.joints[i]));
+    const int joint_nv = model.nvs[i];
+    d.joint_apparent_inertia.push_back(joint_nv, joint_nv);
+    d.joint_apparent_inertia.back().setZero();
+  }
+  d.joints_augmented = d.joints;
+  PINOCCHIO_COMPILER_DIAGNOSTIC_PUSH
+  PINOCCHIO_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+  for (int i = model.njoints - 1; i >= 0; --i) {
+    if (d.lastChild[std::size_t(i)] == -1) d.lastChild[std::size_t(i)] = i;
+    const JointIndex parent = model.parents[std::size_t(i)];
+    d.lastChild[parent] = std::max<int>(d.lastChild[std::size_t(i)], d.lastChild[parent]);
+  }
+  PINOCCHIO_COMPILER_DIAGNOSTIC_POP
+  for (int i = model.njoints - 1; i >= 0; --i) {
+    const JointIndex parent = model.parents[std::size_t(i)];
+    d.nvSubtree[std::size_t(i)] += model.joints[std::size_t(i)].nv();
+    d.nvSubtree[parent] += d.nvSubtree[std::size_t(i)];
+  }
+  if (!model.mimicking_joints.empty())
+    throw std::invalid_argument("the engine takes models without mimic joints");
+  for (JointIndex joint = 1; joint < nj; ++joint) {
+    const JointIndex parent = model.parents[joint];
+    const auto& jmodel = model.joints[joint];
+    const int idx_v = jmodel.idx_v(), nvx_j = jmodel.nvExtended(), row = jmodel.idx_vExtended();
+    const int parent_row =
+        parent > 0 ? model.joints[parent].idx_vExtended() + model.joints[parent].nvExtended() - 1 : -1;
+    // Without mimic joints the first non-mimic parent is the parent, and there is no mimic parent.
+    d.parents_fromRow[std::size_t(row)] = parent_row;
+    d.non_mimic_parents_fromRow[std::size_t(row)] = parent_row;
+    d.mimic_parents_fromRow[std::size_t(row)] = -1;
+    d.nvSubtree_fromRow[std::size_t(row)] = d.nvSubtree[joint];
+    d.start_idx_v_fromRow[std::size_t(idx_v)] = idx_v;
+    d.end_idx_v_fromRow[std::size_t(idx_v)] = idx_v + nvx_j - 1;
+    d.idx_vExtended_to_idx_v_fromRow[std::size_t(row)] = idx_v;
+    for (int k = 1; k < nvx_j; ++k) {
+      const std::size_t r = std::size_t(row + k);
+      d.parents_fromRow[r] = d.mimic_parents_fromRow[r] = d.non_mimic_parents_fromRow[r] = row + k - 1;
+      d.nvSubtree_fromRow[r] = d.nvSubtree[joint] - k;
+      d.start_idx_v_fromRow[r] = d.start_idx_v_fromRow[std::size_t(row)];
+      d.end_idx_v_fromRow[r] = d.end_idx_v_fromRow[std::size_t(row)];
+      d.idx_vExtended_to_idx_v_fromRow[r] = d.idx_vExtended_to_idx_v_fromRow[std::size_t(row)] + k;
+    }
+  }
+  for (JointIndex joint = 1; joint < nj; ++joint) {
+    const int nv_j = model.joints[joint].nv(), idx_v = model.joints[joint].idx_v();
+    const int parent_row = d.parents_fromRow[std::size_t(idx_v)];
+    if (parent_row >= 0) d.supports_fromRow[std::size_t(idx_v)] = d.supports_fromRow[std::size_t(parent_row)];
+    d.supports_fromRow[std::size_t(idx_v)].push_back(idx_v);
+    for (int k = 1; k < nv_j; ++k) {
+      d.supports_fromRow[std::size_t(idx_v + k)] = d.supports_fromRow[std::size_t(idx_v + k - 1)];
+      d.supports_fromRow[std::size_t(idx_v + k)].push_back(idx_v + k);
+    }
+  }
+  d.a_gf[0] = -model.gravity;
+  if (!model.check(d)) throw std::runtime_error("internal error: the engine's data do not fit the model");
+  return d;
+}
+
+// ------------------------------------------------------------------ capsules
+
+// Capsule distances between the bounds of rounding: the box of a capsule and
+// coal's distance of two capsules are both computed from the placements, each
+// within a few units in the last place of the coordinates; culling keeps
+// every pair whose box distance is within this margin (times L) of the bound,
+// far more than that rounding and far less than any distance that matters.
+constexpr double kCullingMargin = 1e-9;
+
+// The links' capsules and the distances between non-adjacent ones.
+//
+// Pair order: the non-adjacent link pairs (i, j), i < j, ascending; the k-th
+// of them is pair k (Clearance::pair, loop.pair_links in Python). Nothing is
+// kept per pair: the geometry model holds the capsules alone, and a pair's
+// distance is computed when needed by coal's function for two capsules (from
+// coal's distance table, as coal::distance and Pinocchio's ComputeDistance
+// call it) on one solver, with the request Pinocchio's GeometryData makes.
+//
+// The smallest distance is culled with axis-aligned boxes (coal::computeBV
+// of each capsule at its placement): two capsules are at least as far apart
+// as their boxes, and only capsules whose boxes overlap can overlap. A sweep
+// along the axis of largest spread visits the boxes sorted by their lower
+// ends and stops as soon as the gap along that axis exceeds the bound; a
+// pair's distance is computed only if its box distance is within the bound.
+// The bound is the smallest distance found so far plus the tie tolerance and
+// the culling margin, starting from two pairs computed first: the closest
+// pair of the previous call and the pair across the shortest link. Every pair
+// within the tie tolerance of the smallest distance is therefore computed,
+// and the result is the one all n (n - 3) / 2 distances give: the smallest
+// distance, and the first pair in pair order within the tie tolerance of it.
+class Capsules {
+ public:
+  Capsules(const pinocchio::GeometryModel& geometry, const std::vector<int>& links,
+           double length_scale, double tie_tolerance)
+      : n_(int(links.size())),
+        link_(links),
+        geometry_of_(links.size(), -1),
+        shape_(links.size(), nullptr),
+        placement_(links.size()),
+        box_(links.size()),
+        order_(links.size()),
+        request_(true),
+        solver_(request_),
+        tie_(tie_tolerance * length_scale),
+        margin_(kCullingMargin * length_scale) {
+    if (int(geometry.ngeoms) != n_)
+      throw std::invalid_argument("one capsule per link is needed (capsule_links names their links)");
+    for (int g = 0; g < n_; ++g) {
+      const int k = link_[g];
+      if (k < 0 || k >= n_ || geometry_of_[k] >= 0)
+        throw std::invalid_argument("capsule_links must give each link exactly one capsule");
+      geometry_of_[k] = g;
+      shape_[g] = dynamic_cast<const coal::Capsule*>(geometry.geometryObjects[g].geometry.get());
+      if (shape_[g] == nullptr)
+        throw std::invalid_argument("every geometry object must be a coal.Capsule");
+      order_[g] = g;
+    }
+    sorted_link_.resize(links.size());
+    for (int k = 0; k < 3; ++k) low_[k].resize(links.size()), high_[k].resize(links.size());
+    static const coal::DistanceFunctionMatrix table;
+    capsule_distance_ = table.distance_matrix[coal::GEOM_CAPSULE][coal::GEOM_CAPSULE];
+    if (capsule_distance_ == nullptr)
+      throw std::invalid_argument("coal has no capsule-capsule distance");
+    int shortest = 0;
+    for (int k = 1; k < n_; ++k)
+      if (shape_[geometry_of_[k]]->halfLength < shape_[geometry_of_[shortest]]->halfLength)
+        shortest = k;
+    across_ = ordered((shortest + n_ - 1) % n_, (shortest + 1) % n_);
+  }
+
+  int pairs() const { return n_ * (n_ - 3) / 2; }
+
+  // Placements of the capsules (oMg of geometry data updated for a configuration).
+  void place(const pinocchio::GeometryData& data) {
+    for (int g = 0; g < n_; ++g) {
+      placement_[g] = pinocchio::toCoalTransform3s(data.oMg[g]);
+      coal::computeBV<coal::AABB, coal::Capsule>(*shape_[g], placement_[g], box_[g]);
+    }
+  }
+
+  // The smallest distance and the first pair in pair order within the tie
+  // tolerance of it, at the placements.
+  Clearance closest() {
+    found_.clear();
+    double best = std::numeric_limits<double>::infinity();
+    auto compute = [&](const std::pair<int, int>& p) {
+      const double d = distance(p.first, p.second);
+      found_.push_back({p, d});
+      best = std::min(best, d);
+    };
+    if (previous_.first >= 0) compute(previous_);
+    if (across_ != previous_) compute(across_);
+    double bound = best + tie_ + margin_;
+    sort_boxes();
+    // The boxes in sweep order, one array per axis and side: s the sweep axis.
+    const int s = int(axis_), u = (s + 1) % 3, v = (s + 2) % 3;
+    const double *ls = low_[s].data(), *hs = high_[s].data(), *lu = low_[u].data(),
+                 *hu = high_[u].data(), *lv = low_[v].data(), *hv = high_[v].data();
+    for (int a = 0; a < n_; ++a) {
+      for (int b = a + 1; b < n_; ++b) {
+        // The box distance, axis by axis (sorted: low_s[a] <= low_s[b], so the
+        // gap along s is low_s[b] - high_s[a] when positive).
+        const double reach = std::max(bound, 0.0);  // boxes at 0 may hold overlapping capsules
+        const double gs = ls[b] - hs[a];
+        if (gs > reach) break;
+        const double gu = std::max(lu[b] - hu[a], lu[a] - hu[b]);
+        if (gu > reach) continue;
+        const double gv = std::max(lv[b] - hv[a], lv[a] - hv[b]);
+        if (gv > reach) continue;
+        const double ps = std::max(gs, 0.0), pu = std::max(gu, 0.0), pv = std::max(gv, 0.0);
+        if (ps * ps + pu * pu + pv * pv > reach * reach) continue;
+        if (adjacent(sorted_link_[a], sorted_link_[b])) continue;
+        const std::pair<int, int> p = ordered(sorted_link_[a], sorted_link_[b]);
+        if (p == previous_ || p == across_) continue;  // computed first
+        const double d = distance(p.first, p.second);
+        found_.push_back({p, d});
+        if (d < best) best = d, bound = best + tie_ + margin_;
+      }
+    }
+    Clearance c;
+    c.distance = best;
+    const double tie = best + tie_;
+    for (const auto& f : found_) {
+      if (f.second <= tie && (c.pair < 0 || pair_index(f.first) < c.pair)) {
+        c.pair = pair_index(f.first);
+        c.link1 = f.first.first, c.link2 = f.first.second;
+      }
+    }
+    previous_ = {c.link1, c.link2};
+    return c;
+  }
+
+  // Every pair's distance, in pair order.
+  VecX all() {
+    VecX out(pairs());
+    int k = 0;
+    for (int i = 0; i < n_; ++i)
+      for (int j = i + 2; j < (i == 0 ? n_ - 1 : n_); ++j) out[k++] = distance(i, j);
+    return out;
+  }
+
+ private:
+  static std::pair<int, int> ordered(int i, int j) { return {std::min(i, j), std::max(i, j)}; }
+  bool adjacent(int i, int j) const {
+    const int d = std::abs(i - j);
+    return d <= 1 || d == n_ - 1;
+  }
+
+  // Index of the non-adjacent pair (i, j), i < j, in pair order: row 0 holds
+  // j = 2 .. n - 2, row i >= 1 holds j = i + 2 .. n - 1.
+  int pair_index(const std::pair<int, int>& p) const {
+    const int i = p.first, j = p.second;
+    if (i == 0) return j - 2;
+    return (n_ - 3) + (i - 1) * (n_ - 2) - (i - 1) * i / 2 + (j - i - 2);
+  }
+
+  // coal's distance of the capsules of links i and j (lower geometry index first,
+  // as a collision pair of Pinocchio's would have them).
+  double distance(int i, int j) {
+    int g = geometry_of_[i], h = geometry_of_[j];
+    if (g > h) std::swap(g, h);
+    result_.clear();
+    return capsule_distance_(shape_[g], placement_[g], shape_[h], placement_[h], &solver_, request_,
+                             result_);
+  }
+
+  // The boxes sorted by their lower ends along the axis of largest spread
+  // (insertion sort from the previous order: little changes between calls).
+  void sort_boxes() {
+    Eigen::Vector3d low = box_[0].min_, high = box_[0].max_;
+    for (int g = 1; g < n_; ++g) low = low.cwiseMin(box_[g].min_), high = high.cwiseMax(box_[g].max_);
+    (high - low).maxCoeff(&axis_);
+    for (int a = 1; a < n_; ++a) {
+      const int g = order_[a];
+      const double key = box_[g].min_[axis_];
+      int b = a;
+      for (; b > 0 && box_[order_[b - 1]].min_[axis_] > key; --b) order_[b] = order_[b - 1];
+      order_[b] = g;
+    }
+    for (int a = 0; a < n_; ++a) {
+      const coal::AABB& box = box_[order_[a]];
+      for (int k = 0; k < 3; ++k) low_[k][a] = box.min_[k], high_[k][a] = box.max_[k];
+      sorted_link_[a] = link_[order_[a]];
+    }
+  }
+
+  int n_;
+  std::vector<int> link_, geometry_of_;  // link of each geometry object, and back
+  std::vector<const coal::Capsule*> shape_;
+  std::vector<coal::Transform3s> placement_;
+  std::vector<coal::AABB> box_;
+  std::vector<int> order_, sorted_link_;  // geometry objects and their links in sweep order
+  std::vector<double> low_[3], high_[3];  // their boxes, by axis
+  Eigen::Index axis_ = 0;
+  coal::DistanceRequest request_;
+  coal::GJKSolver solver_;
+  coal::DistanceResult result_;
+  coal::DistanceFunctionMatrix::DistanceFunc capsule_distance_ = nullptr;
+  double tie_, margin_;
+  std::pair<int, int> across_{-1, -1}, previous_{-1, -1};
+  std::vector<std::pair<std::pair<int, int>, double>> found_;
+};
+
 class Engine {
  public:
   Engine(const pinocchio::Model& model, const pinocchio::FrameAnchorConstraintModel& weld,
          const pinocchio::GeometryModel& geometry, const bp::object& joint_ids,
-         const bp::object& pair_links, int end_effector_frame, double length_scale,
+         const bp::object& capsule_links, int end_effector_frame, double length_scale,
          const Eigen::MatrixXd& limits, const bp::object& active, const Settings& settings)
       : model_(model),
         weld_(weld),
-        geometry_(geometry),
-        data_(model_),
-        measure_data_(model_),
+        geometry_(without_pairs(geometry)),
+        data_(lean_data(model_)),
+        measure_data_(lean_data(model_)),
         weld_data_(weld_.createData()),
         geometry_data_(geometry_),
         ee_frame_(end_effector_frame),
@@ -246,12 +629,12 @@ class Engine {
       continuous_.push_back(nq == 2);
     }
     if (int(model_.nv) != n) throw std::invalid_argument("the model has joints outside the loop");
-    for (Eigen::Index k = 0; k < bp::len(pair_links); ++k) {
-      bp::object pair = pair_links[k];
-      links_.emplace_back(bp::extract<int>(pair[0]), bp::extract<int>(pair[1]));
-    }
-    if (links_.size() != geometry_.collisionPairs.size())
-      throw std::invalid_argument("one (link, link) entry per collision pair is needed");
+    std::vector<int> links;
+    for (Eigen::Index k = 0; k < bp::len(capsule_links); ++k)
+      links.push_back(bp::extract<int>(capsule_links[k]));
+    if (int(links.size()) != n)
+      throw std::invalid_argument("capsule_links must name the link of each of the n capsules");
+    capsules_.reset(new Capsules(geometry_, links, scale_, s_.tie_tolerance));
     low_ = limits.col(0);
     high_ = limits.col(1);
     weights_ << 1.0 / scale_, 1.0 / scale_, 1.0 / scale_, 1.0, 1.0, 1.0;
@@ -539,14 +922,8 @@ class Engine {
   // Every pair's capsule distance at angles (in pair order).
   VecX distances(const VecX& angles) {
     Lock lock(*this);
-    to_pinocchio(check(angles), measure_q_);
-    pinocchio::forwardKinematics(model_, measure_data_, measure_q_);
-    pinocchio::updateGeometryPlacements(model_, measure_data_, geometry_, geometry_data_);
-    pinocchio::computeDistances(geometry_, geometry_data_);
-    VecX out(geometry_data_.distanceResults.size());
-    for (std::size_t k = 0; k < geometry_data_.distanceResults.size(); ++k)
-      out[k] = geometry_data_.distanceResults[k].min_distance;
-    return out;
+    place_capsules(check(angles));
+    return capsules_->all();
   }
 
   // The (n, 3) joint positions and the end-effector placement (4 x 4) at angles.
@@ -827,25 +1204,26 @@ class Engine {
     return r;
   }
 
-  Clearance measure(const VecX& angles) {
+  // The capsules placed at angles, on data of their own (the solve's data are untouched).
+  void place_capsules(const VecX& angles) {
     to_pinocchio(angles, measure_q_);
     pinocchio::forwardKinematics(model_, measure_data_, measure_q_);
     pinocchio::updateGeometryPlacements(model_, measure_data_, geometry_, geometry_data_);
-    pinocchio::computeDistances(geometry_, geometry_data_);
-    Clearance c;
-    const std::size_t count = geometry_data_.distanceResults.size();
-    for (std::size_t k = 0; k < count; ++k)
-      c.distance = std::min(c.distance, geometry_data_.distanceResults[k].min_distance);
-    // The tie-break: the first pair (in pair order) within the tie tolerance.
-    const double tie = c.distance + s_.tie_tolerance * scale_;
-    for (std::size_t k = 0; k < count; ++k) {
-      if (geometry_data_.distanceResults[k].min_distance <= tie) {
-        c.pair = int(k);
-        c.link1 = links_[k].first, c.link2 = links_[k].second;
-        break;
-      }
-    }
-    return c;
+    capsules_->place(geometry_data_);
+  }
+
+  // The smallest clearance, with the tie-break of pair order (see Capsules).
+  Clearance measure(const VecX& angles) {
+    place_capsules(angles);
+    return capsules_->closest();
+  }
+
+  // A copy without collision pairs: the engine computes the pairs it needs
+  // itself, and geometry data would otherwise hold solvers for every pair.
+  static pinocchio::GeometryModel without_pairs(const pinocchio::GeometryModel& geometry) {
+    pinocchio::GeometryModel copy(geometry);
+    copy.removeAllCollisionPairs();
+    return copy;
   }
 
   double diameter_here() const {
@@ -868,7 +1246,7 @@ class Engine {
   Settings s_;
   std::vector<int> joint_ids_, idx_q_, idx_v_;
   std::vector<bool> continuous_;
-  std::vector<std::pair<int, int>> links_;
+  std::unique_ptr<Capsules> capsules_;
   std::vector<int> active_, passive_;
   VecX low_, high_;
   Vec6 weights_;
@@ -1146,11 +1524,11 @@ std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engin
 std::shared_ptr<Engine> make_engine(const pinocchio::Model& model,
                                     const pinocchio::FrameAnchorConstraintModel& weld,
                                     const pinocchio::GeometryModel& geometry,
-                                    const bp::object& joint_ids, const bp::object& pair_links,
+                                    const bp::object& joint_ids, const bp::object& capsule_links,
                                     int end_effector_frame, double length_scale,
                                     const Eigen::MatrixXd& limits, const bp::object& active,
                                     const Settings& settings) {
-  return std::make_shared<Engine>(model, weld, geometry, joint_ids, pair_links,
+  return std::make_shared<Engine>(model, weld, geometry, joint_ids, capsule_links,
                                   end_effector_frame, length_scale, limits, active, settings);
 }
 
@@ -1276,7 +1654,7 @@ BOOST_PYTHON_MODULE(_engine) {
       "Engine", "The closure engine of one manipulator and actuation.", bp::no_init)
       .def("__init__", bp::make_constructor(&make_engine, bp::default_call_policies(),
                                             (bp::arg("model"), bp::arg("weld"), bp::arg("geometry"),
-                                             bp::arg("joint_ids"), bp::arg("pair_links"),
+                                             bp::arg("joint_ids"), bp::arg("capsule_links"),
                                              bp::arg("end_effector_frame"), bp::arg("length_scale"),
                                              bp::arg("limits"), bp::arg("active"),
                                              bp::arg("settings"))))

@@ -134,7 +134,7 @@ class Engine:
         weld: pin.FrameAnchorConstraintModel,
         geometry: pin.GeometryModel,
         joint_ids: list[int],
-        pair_links: list[list[int]],
+        capsule_links: list[int],
         end_effector_frame: int,
         length_scale: float,
         limits: NDArray[np.float64],
