@@ -72,6 +72,8 @@ def _run(argv: list[str], name: list[str]) -> int:
         os.dup2(devnull, sys.stdout.fileno())
         return EXIT_PIPE
     except Exception as exc:
+        if Signals.pending:  # the interrupt came first; this is what it broke (numpy, for one,
+            raise KeyboardInterrupt from None  # turns one during its import into ImportError)
         from ..errors import LKMError
 
         if debug:

@@ -465,19 +465,24 @@ def _validate_polygon(vertices: NDArray[np.float64], labels: tuple[str, ...]) ->
             )
     # Two axis-aligned segments equal their bounding boxes, so they share a
     # point exactly when the boxes overlap on every axis.
+    # Stick i against every later non-adjacent stick at once (the first pair found,
+    # in (i, j) order, is the one reported).
     lo = np.minimum(vertices, np.roll(vertices, -1, axis=0))
     hi = np.maximum(vertices, np.roll(vertices, -1, axis=0))
-    for i in range(n):
-        for j in range(i + 2, n):
-            if i == 0 and j == n - 1:
-                continue
-            if np.all(np.maximum(lo[i], lo[j]) <= np.minimum(hi[i], hi[j]) + tol):
-                raise KnotGeometryError(
-                    f"{stick(i)} and {stick(j)} touch or cross: the polygon is not an "
-                    "embedding (non-adjacent sticks must stay apart)",
-                    where=f"{stick(i)} and {stick(j)}",
-                    values=(vertices[i].tolist(), vertices[j].tolist()),
-                )
+    for i in range(n - 2):
+        last = n - 1 if i == 0 else n  # sticks 0 and n - 1 are adjacent
+        later = slice(i + 2, last)
+        touching = np.all(
+            np.maximum(lo[i], lo[later]) <= np.minimum(hi[i], hi[later]) + tol, axis=1
+        )
+        if touching.any():
+            j = i + 2 + int(np.argmax(touching))
+            raise KnotGeometryError(
+                f"{stick(i)} and {stick(j)} touch or cross: the polygon is not an "
+                "embedding (non-adjacent sticks must stay apart)",
+                where=f"{stick(i)} and {stick(j)}",
+                values=(vertices[i].tolist(), vertices[j].tolist()),
+            )
 
 
 TREFOIL_CONDITION = "a + c = 2 b"

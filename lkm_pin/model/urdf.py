@@ -42,6 +42,7 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -94,21 +95,29 @@ class TreeLayout:
     fixed_link: int
     cut: int
 
-    @property
+    @cached_property
     def forward(self) -> tuple[int, ...]:
         """Joints of branch 1 in tree order (f, f+1, ..., k)."""
         count = (self.cut - self.fixed_link) % self.n + 1
         return tuple((self.fixed_link + t) % self.n for t in range(count))
 
-    @property
+    @cached_property
     def backward(self) -> tuple[int, ...]:
         """Joints of branch 2 in tree order (f-1, f-2, ..., k+1)."""
         count = self.n - len(self.forward)
         return tuple((self.fixed_link - 1 - t) % self.n for t in range(count))
 
+    @cached_property
+    def _backward_set(self) -> frozenset[int]:
+        return frozenset(self.backward)
+
+    @cached_property
+    def _forward_parents(self) -> frozenset[int]:
+        return frozenset(self.forward[:-1])
+
     def is_reversed(self, joint: int) -> bool:
         """True for a joint of branch 2 (parent link i+1, child link i)."""
-        return joint in self.backward
+        return joint in self._backward_set
 
     @property
     def closed_link(self) -> int:
@@ -128,7 +137,7 @@ class TreeLayout:
         """The loop joint whose tree child is link k (None for the root)."""
         if k == self.fixed_link:
             return None
-        return (k - 1) % self.n if (k - 1) % self.n in self.forward[:-1] else k
+        return (k - 1) % self.n if (k - 1) % self.n in self._forward_parents else k
 
 
 def stick_inertia(
