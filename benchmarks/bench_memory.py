@@ -42,6 +42,7 @@ from timing import median_time
 
 import lkm_pin
 from lkm_pin.knots import LatticeKnot
+from lkm_pin.manipulator import KnotManipulator  # Pinocchio loaded before any measurement
 
 SIZES = (12, 24, 48, 100, 200, 400)
 
@@ -127,7 +128,7 @@ def child(sticks: int) -> dict[str, float]:
     Path("/proc/self/clear_refs").write_text("5")  # reset VmHWM to the current resident set
     before = _status_kib("VmRSS")
     start = time.perf_counter()
-    robot = lkm_pin.KnotManipulator(knot)
+    robot = KnotManipulator(knot)
     build = time.perf_counter() - start
     peak = _status_kib("VmHWM") - before
     home = np.zeros(knot.n)
