@@ -466,16 +466,21 @@ def _check_closed(robot: KnotManipulator, q: Sequence[float]) -> None:
 MAX_PIXELS = 8192
 
 
+def _show_options(robot: KnotManipulator, viewer: Viewer, args: argparse.Namespace) -> None:
+    """Show --q (checked closed by _viewer_for) and draw the --twist screw axis there."""
+    if args.q is not None:
+        viewer.show(args.q)
+    if args.twist:
+        viewer.show_twist(_twist(robot, args.twist, args.q))
+
+
 def cmd_view(args: argparse.Namespace) -> int:
     """Serve the manipulator in a Meshcat scene until Ctrl-C."""
     from ..view import wait_forever
 
     robot, viewer = _viewer_for(args)
     with viewer:
-        if args.q is not None:
-            viewer.show(args.q)
-        if args.twist:
-            viewer.show_twist(_twist(robot, args.twist, args.q))
+        _show_options(robot, viewer, args)
         note = ""
         if args.animate:
             path = robot.track(robot.demo_path(args.rows))
@@ -502,10 +507,7 @@ def cmd_snapshot(args: argparse.Namespace) -> int:
             raise InputError(option, pixels, f"a size in pixels from 16 to {MAX_PIXELS}")
     robot, viewer = _viewer_for(args)
     with viewer:
-        if args.q is not None:
-            viewer.show(args.q)
-        if args.twist:
-            viewer.show_twist(_twist(robot, args.twist, args.q))
+        _show_options(robot, viewer, args)
         out = snapshot(viewer, args.output, width=args.width, height=args.height)
     print(f"wrote {out}")
     return 0
