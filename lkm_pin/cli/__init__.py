@@ -33,13 +33,19 @@ from .contract import (
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``lkm``; returns the exit status (see :mod:`lkm_pin.cli.contract`)."""
+def main(argv: Sequence[str] | None = None, *, last: bool = False) -> int:
+    """Entry point of ``lkm``; returns the exit status (see :mod:`lkm_pin.cli.contract`).
+
+    With ``last`` (the process ends after this call, as :func:`run` does), Ctrl-C
+    and SIGTERM stay ignored once the command is done instead of getting their
+    previous handlers back: a signal that comes while the process exits cannot
+    interrupt the exit.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
     word = command_word(args)
     name = [f"lkm {word}" if word else "lkm"]  # the command's name once parsed
     try:
-        return _run(args, name)
+        return _run(args, name, last)
     except KeyboardInterrupt:  # wherever it landed, including in _run's own handlers
         held = hold_signals()
         try:
@@ -51,7 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             release_signals(held)
 
 
-def _run(argv: list[str], name: list[str]) -> int:
+def _run(argv: list[str], name: list[str], last: bool) -> int:
     debug = debug_requested(argv)
     Signals.received, Signals.pending = signal.SIGINT, False
     previous = {}
@@ -89,7 +95,7 @@ def _run(argv: list[str], name: list[str]) -> int:
         return EXIT_INTERNAL
     finally:
         for number, handler in previous.items():
-            signal.signal(number, handler)
+            signal.signal(number, signal.SIG_IGN if last else handler)
 
 
 def run() -> NoReturn:
@@ -101,7 +107,7 @@ def run() -> NoReturn:
     itself SIGINT, when the interrupt first surfaced in code that an extension
     module ran while it was imported.
     """
-    status = main()
+    status = main(last=True)
     if Signals.pending:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
