@@ -37,15 +37,11 @@ def atomic_path(path: str | os.PathLike[str], option: str = "path") -> Iterator[
     infer the format from the name (matplotlib, Chromium) still do.
 
     Raises:
-        InputError: If the directory does not exist or cannot be written to
-            (``option`` names the argument in the message).
+        InputError: If :func:`check_writable` refuses the path, or the write
+            fails (``option`` names the argument in the message).
     """
-    target = Path(path)
+    target = check_writable(path, option)
     directory = target.resolve().parent
-    if not directory.is_dir():
-        raise InputError(option, str(path), "a file in an existing directory")
-    if target.is_dir():
-        raise InputError(option, str(path), "a file path, not a directory")
     try:
         handle, name = tempfile.mkstemp(
             prefix=f".{target.name}.", suffix=f".part{target.suffix}", dir=directory

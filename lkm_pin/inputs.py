@@ -10,6 +10,7 @@ so that this module needs nothing above :mod:`lkm_pin.errors`.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import TypeGuard
 
@@ -23,6 +24,17 @@ LOOP_CONSTRAINTS = 6
 
 JointSpec = str | int
 LimitSpec = tuple[float, float] | Mapping[str, tuple[float, float]] | ArrayLike | None
+
+
+#: A decimal number as files write them: digits, an optional fraction and exponent
+#: (no Python-only spellings such as ``1_0``, no ``inf`` or ``nan``, no white space).
+DECIMAL = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_DECIMAL = re.compile(DECIMAL)
+
+
+def is_decimal(text: str) -> bool:
+    """Whether text is one :data:`DECIMAL` number."""
+    return _DECIMAL.fullmatch(text) is not None
 
 
 def as_real_array(value: object) -> NDArray[np.float64]:

@@ -312,6 +312,18 @@ def compute_end_effector_twists(
     return _velocity(loop, actuation, active_rates, q, twist=True)
 
 
+def _rank(scaled: NDArray[np.float64]) -> int:
+    """Rank of a length-normalised Jacobian (singular values above SINGULAR_TOLERANCE x largest)."""
+    sigma = np.linalg.svd(scaled, compute_uv=False)
+    return int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+
+
+def _regular(blocks: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which of a (k, 6, 6) stack of normalised J_p are invertible (sigma_min / sigma_max)."""
+    sigma = np.linalg.svd(blocks, compute_uv=False)
+    return np.asarray(sigma[:, -1] > SINGULAR_TOLERANCE * sigma[:, 0])
+
+
 def compute_mobility(loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None) -> Mobility:
     """Grubler-Kutzbach and instantaneous mobility at a closed q (default home).
 
@@ -320,8 +332,7 @@ def compute_mobility(loop: LoopModel, actuation: Actuation, q: ArrayLike | None 
     exceed it where the loop Jacobian loses rank.
     """
     jacobian = compute_loop_jacobian(loop, actuation, q)
-    sigma = np.linalg.svd(normalise_lengths(jacobian, loop.scale), compute_uv=False)
-    rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    rank = _rank(normalise_lengths(jacobian, loop.scale))
     n = loop.n
     return Mobility(grubler=6 * (n - 1 - n) + n, instantaneous=n - rank)
 
@@ -347,9 +358,8 @@ def admissible_sets_of_jacobian(
 
     def flush() -> None:
         blocks = scaled[:, np.array(batch)].transpose(1, 0, 2)
-        sigma = np.linalg.svd(blocks, compute_uv=False)
-        for passive, s in zip(batch, sigma, strict=True):
-            if s[-1] > SINGULAR_TOLERANCE * s[0] and (limit is None or len(found) < limit):
+        for passive, regular in zip(batch, _regular(blocks), strict=True):
+            if regular and (limit is None or len(found) < limit):
                 found.append(format_joint_set(loop.labels, set(range(n)) - set(passive)))
         batch.clear()
 
@@ -452,8 +462,7 @@ def count_admissible_active_sets(
     n = loop.n
     candidates = math.comb(n, LOOP_CONSTRAINTS)
     scaled = normalise_lengths(jacobian, loop.scale)
-    sigma = np.linalg.svd(scaled, compute_uv=False)
-    rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    rank = _rank(scaled)
     if rank < LOOP_CONSTRAINTS:
         method = f"exact: the loop Jacobian has rank {rank} < 6 here, so no J_p is invertible"
         return AdmissibleCount(candidates, 0, True, 0, 0, 0, method, ())
@@ -467,8 +476,7 @@ def count_admissible_active_sets(
     rng = np.random.default_rng(seed)
     passive = np.sort(rng.random((samples, n)).argsort(axis=1)[:, :LOOP_CONSTRAINTS], axis=1)
     blocks = scaled[:, passive].transpose(1, 0, 2)  # (samples, 6, 6)
-    values = np.linalg.svd(blocks, compute_uv=False)
-    admissible = values[:, -1] > SINGULAR_TOLERANCE * values[:, 0]
+    admissible = _regular(blocks)
     hits = int(admissible.sum())
     p, z = hits / samples, 1.959963984540054
     centre = (p + z * z / (2 * samples)) / (1 + z * z / samples)

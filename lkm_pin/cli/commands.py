@@ -24,7 +24,6 @@ import argparse
 import io
 import json
 import math
-import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -38,6 +37,7 @@ from ..analysis.closure import assembly_modes, solve
 from ..analysis.workspace import plot as plot_workspace
 from ..errors import InputError, Interrupted, TrackingError
 from ..files import check_suffix, check_writable, write_text
+from ..inputs import is_decimal
 from ..knots import trefoil
 from ..manipulator import KnotManipulator, load_urdf
 from ..paper import PAPER_CASES, PAPER_DIMENSIONS, compare_with_paper, paper_manipulator
@@ -301,12 +301,12 @@ def _read_table(path: Path, key: str, option: str, expected: str) -> np.ndarray:
             raise InputError(option, str(path), f"{expected}: a JSON list of lists of numbers")
     else:
         lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
-        if lines and not any(_is_number(cell.strip()) for cell in lines[0].split(",")):
+        if lines and not any(is_decimal(cell.strip()) for cell in lines[0].split(",")):
             lines = lines[1:]  # a header: names only
         rows = []
         for number, line in enumerate(lines, 1):
             cells = [cell.strip() for cell in line.split(",")]
-            bad = next((cell for cell in cells if not _is_number(cell)), None)
+            bad = next((cell for cell in cells if not is_decimal(cell)), None)
             if bad is not None:
                 raise InputError(option, str(path), f"{expected} (data row {number}: {bad!r})")
             rows.append([float(cell) for cell in cells])
@@ -316,14 +316,6 @@ def _read_table(path: Path, key: str, option: str, expected: str) -> np.ndarray:
     if len(widths) != 1:
         raise InputError(option, str(path), f"{expected} (rows of {widths} numbers)")
     return np.array(rows, dtype=float)
-
-
-#: A decimal number: digits, an optional fraction and exponent (no Python-only forms).
-_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
-
-
-def _is_number(text: str) -> bool:
-    return _NUMBER.fullmatch(text) is not None
 
 
 #: Formats the workspace plot can be written in.

@@ -49,6 +49,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from ..errors import URDFError
+from ..inputs import DECIMAL
 from ..knots import GEOMETRY_TOLERANCE, LatticeKnot
 
 #: XML namespace of the closure extension element.
@@ -403,7 +404,7 @@ class LoopSpec:
 VALUE_TOLERANCE = 1e-9
 
 #: A decimal number (no nan, inf, hex, digit separators or surrounding white space).
-_NUMBER = r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+_NUMBER = DECIMAL
 #: A scalar attribute, and a vector attribute: numbers separated by spaces only, as
 #: the URDF parser splits them.
 _SCALAR = re.compile(_NUMBER)
