@@ -21,9 +21,13 @@ def main() -> None:
     print("closed configuration:", np.round(result.q, 6))
     print(f"  {result.iterations} iterations, closure error {result.error_norm:.1e}")
 
-    # 3. Every assembly mode the multi-start search finds at home.
-    for k, q in enumerate(robot.assembly_modes(np.zeros(6))):
-        print(f"mode {k}: {np.round(q, 4)}")
+    # 3. Every assembly mode at home: an elimination that finds all of them.
+    modes = robot.assembly_modes(np.zeros(6))
+    print(
+        f"{len(modes)} modes of {modes.complex_count} complex solutions, complete: {modes.complete}"
+    )
+    for k, mode in enumerate(modes, start=1):
+        print(f"mode {k}: {np.round(mode.q, 4)}  sigma_min/sigma_max of J_p {mode.sigma:.3g}")
 
     # 4. Track a loop of active motion and watch the smallest singular value of J_p.
     path = robot.demo_path(rows=101)

@@ -16,6 +16,9 @@ __version__ = "0.1.0"
 #: Public name -> module that defines it.
 _EXPORTS = {
     "ClosureResult": ".analysis.closure",
+    "Mode": ".analysis.modes",
+    "ModeSet": ".analysis.modes",
+    "PathModes": ".analysis.modes",
     "SingularityReport": ".analysis.singularity",
     "Mobility": ".analysis.velocity",
     "ActiveSetError": ".errors",
@@ -50,7 +53,10 @@ __all__ = [
     "LKMError",
     "LatticeKnot",
     "Mobility",
+    "Mode",
+    "ModeSet",
     "NotClosedError",
+    "PathModes",
     "SingularActiveSetError",
     "SingularityReport",
     "StopReason",
@@ -79,6 +85,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:
     from .analysis.closure import ClosureResult
+    from .analysis.modes import Mode, ModeSet, PathModes
     from .analysis.singularity import SingularityReport
     from .analysis.velocity import Mobility
     from .errors import (

@@ -22,9 +22,10 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .analysis import closure, interference, kinematics, singularity, velocity, workspace
+from .analysis import closure, interference, kinematics, modes, singularity, velocity, workspace
 from .analysis.closure import ClosureResult
 from .analysis.interference import Clearance
+from .analysis.modes import ModeSet, PathModes
 from .analysis.singularity import SingularityReport
 from .analysis.velocity import Mobility
 from .analysis.workspace import WorkspaceResult
@@ -452,14 +453,17 @@ class KnotManipulator:
         """
         return closure.solve_closure(self.loop, self.actuation, active_angles, q_guess)
 
-    def assembly_modes(
-        self, active_angles: ArrayLike, starts: int = 256, seed: int = 0, within_limits: bool = True
-    ) -> list[NDArray[np.float64]]:
-        """Distinct closed configurations for these active angles (a multi-start search)."""
-        modes = closure.assembly_modes(
-            self.loop, self.actuation, active_angles, starts, seed, within_limits
-        )
-        return [mode.q for mode in modes]
+    def assembly_modes(self, active_angles: ArrayLike) -> ModeSet:
+        """Every real closed configuration for these active angles, certified complete.
+
+        See :mod:`lkm_pin.analysis.modes` (an elimination to a generalized
+        eigenvalue problem; ``.complete`` says whether every check passed).
+        """
+        return modes.assembly_modes(self.loop, self.actuation, active_angles)
+
+    def path_modes(self, configurations: ArrayLike, near: float = 0.25) -> PathModes:
+        """Stable mode labels along a tracked path, and where it passes near two modes meeting."""
+        return modes.path_modes(self.loop, self.actuation, configurations, near)
 
     def track(
         self,

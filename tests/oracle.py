@@ -99,3 +99,48 @@ class Oracle:
             q = self.solve(row, q)
             out.append(q)
         return np.array(out)
+
+
+def spread_guesses(count: int, seed: int) -> np.ndarray:
+    """Well spread passive-angle guesses in [-pi, pi)^6: a scrambled Halton set."""
+    primes = (2, 3, 5, 7, 11, 13)
+    rng = np.random.default_rng(seed)
+    shifts = rng.uniform(size=6)
+    points = np.empty((count, 6))
+    for d, base in enumerate(primes):
+        for i in range(count):
+            f, r, k = 1.0, 0.0, i + 1
+            while k > 0:
+                f /= base
+                r += f * (k % base)
+                k //= base
+            points[i, d] = r
+    return (np.mod(points + shifts, 1.0) - 0.5) * 2.0 * np.pi
+
+
+def multistart_modes(
+    robot: lkm_pin.KnotManipulator, active: np.ndarray, starts: int = 256, seed: int = 0
+) -> list[np.ndarray]:
+    """Closed configurations found by Newton from home and from spread passive guesses.
+
+    A search, independent of the elimination of ``lkm_pin.analysis.modes``:
+    each start runs the engine's damped Newton solve; converged solutions with
+    a regular J_p are wrapped to [-pi, pi) and merged when within 1e-6 rad.
+    """
+    from lkm_pin.engine import engine_for
+
+    engine = engine_for(robot.loop, robot.actuation)
+    active = np.asarray(active, dtype=float)
+    guesses = np.zeros((starts + 1, robot.n))
+    guesses[1:, robot.passive_columns] = spread_guesses(starts, seed)
+    found: list[np.ndarray] = []
+    for guess in guesses:
+        result = engine.solve(active, guess, 60)
+        if not result.converged or not engine.regular(result):
+            continue
+        q = np.asarray(result.angles).copy()
+        q[robot.passive_columns] = np.mod(q[robot.passive_columns] + np.pi, 2 * np.pi) - np.pi
+        if any(np.abs(np.mod(q - m + np.pi, 2 * np.pi) - np.pi).max() <= 1e-6 for m in found):
+            continue
+        found.append(q)
+    return found

@@ -38,6 +38,7 @@ def test_every_command_runs_or_refuses_in_one_line(name, capsys, tmp_path):
         ["rates", *rates],
         ["urdf", "-o", str(tmp_path / "knot.urdf")],
         ["solve", *rates],
+        ["modes", *rates],
         ["track", "--rows", "5", "-o", str(tmp_path / "rows.csv")],
         ["workspace", "--samples", "8", "--no-progress"],
     ]

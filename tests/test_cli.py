@@ -92,11 +92,18 @@ def test_solve_prints_a_closed_configuration(capsys):
     assert "closure error" in out and "iterations" in out
 
 
-def test_solve_modes_lists_the_modes(capsys):
-    """Lkm solve --modes lists each mode found with its closure error."""
-    assert main(["solve", "0", "0", "0", "0", "0", "0", "--modes", "--starts", "32"]) == 0
+@pytest.mark.parametrize("command", [["modes"], ["solve", "--modes"]])
+def test_modes_lists_every_mode(command, capsys):
+    """Lkm modes prints each mode with its figures, and says the count is complete."""
+    assert main([*command, "0", "0", "0", "0", "0", "0"]) == 0
     out = capsys.readouterr().out
-    assert "assembly modes found" in out and "mode 1:" in out
+    assert out.startswith("2 assembly modes of 16 complex solutions of the passive chain\n")
+    assert "complete: Raghavan-Roth" in out and "mode 1:" in out and "mode 2:" in out
+    assert out.count("closure error") == 2 and out.count("within limits") == 2
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    for line in (x for x in out.splitlines() if x.startswith("mode ")):
+        q = np.array([float(w.split("=")[1]) for w in line.split(":", 1)[1].split()])
+        assert np.linalg.norm(robot.closure_error(q)) < 1e-8  # printed to 12 decimals
 
 
 def test_track_writes_csv_that_closes(tmp_path, capsys):
@@ -269,7 +276,7 @@ def test_workspace_command_prints_and_plots(tmp_path, capsys):
 @pytest.mark.parametrize(
     "argv",
     [
-        ["solve", "0", "0", "0", "0", "0", "0", "--modes", "--starts", "-1"],
+        ["modes", "0", "0", "0", "0", "0"],
         ["track", "-o", "/nonexistent/dir/q.csv"],
         ["workspace", "--plot", "/nonexistent/dir/w.png", "--samples", "5"],
         ["view", "--port", "99999"],

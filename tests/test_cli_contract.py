@@ -27,7 +27,6 @@ from lkm_pin.cli.contract import EXIT_USAGE
 GARBAGE = {
     "--rows": ["x", "-5", "0", "1"],
     "--samples": ["x", "-1", "0"],
-    "--starts": ["x", "-1"],
     "--workers": ["x", "-3", "0", "999"],
     "--port": ["x", "70000", "0", "-1"],
     "--width": ["x", "0", "-5", "99999"],

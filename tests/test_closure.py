@@ -78,7 +78,8 @@ def test_unreachable_input_raises_closure_error(paper_robot):
     assert np.isfinite(error.smallest_singular_value)
     for text in ("iterations", "closure error", "smallest singular value"):
         assert text in str(error)
-    assert paper_robot.assembly_modes(a, starts=64) == []  # no start closes it either
+    modes = paper_robot.assembly_modes(a)  # and no mode at all, certified
+    assert len(modes) == 0 and modes.complete
 
 
 def test_iteration_budget_is_reported(paper_robot):
@@ -107,8 +108,9 @@ def test_bad_active_angles_are_rejected(paper_robot, angles):
 
 
 def test_assembly_modes_at_home(paper_knot, paper_robot):
-    """At home the search finds distinct closed modes, home first, each verified independently."""
-    modes = closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=256)
+    """At home: 2 modes of 16 complex solutions, home first, each verified independently."""
+    modes = paper_robot.assembly_modes(np.zeros(6))
+    assert modes.complete and modes.complex_count == 16
     assert len(modes) == 2  # the README's count
     np.testing.assert_allclose(modes[0].q, 0.0, atol=1e-9)
     for i, mode in enumerate(modes):
@@ -167,7 +169,7 @@ def test_track_stops_before_the_singularity(paper_robot):
 
 def test_track_keeps_the_assembly_mode(paper_robot):
     """Tracking from the second mode at home stays on that mode's branch."""
-    modes = closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=128)
+    modes = paper_robot.assembly_modes(np.zeros(6))
     second = modes[1].q
     path = np.linspace(0.0, 1.0, 101)[:, None] * np.array([0.05, 0.0, 0.0, 0.0, 0.0, -0.05])
     Q_home = paper_robot.track(path)
@@ -250,18 +252,18 @@ def test_singularity_stops_are_called_so_however_coarse_the_path(paper_robot, ro
 def test_assembly_modes_use_the_limit_range_beyond_pi(paper_knot):
     """With limits (-2.5, 3.5) the flipped mode is returned with D, F, I = +pi, within limits."""
     robot = lkm_pin.KnotManipulator(paper_knot, joint_limits=(-2.5, 3.5))
-    modes = closure.assembly_modes(robot.loop, robot.actuation, np.zeros(6), starts=64)
+    modes = robot.assembly_modes(np.zeros(6))
     assert len(modes) == 2
     flipped = modes[1].q
     assert flipped[3] == pytest.approx(np.pi) and flipped[5] == pytest.approx(np.pi)
     assert robot.is_closed(flipped) and not robot.limit_violations(flipped)
 
 
-@pytest.mark.parametrize("starts", [-1, 2.5, "x", True])
-def test_bad_start_counts_are_rejected(paper_robot, starts):
-    """The number of starts must be a non-negative integer."""
-    with pytest.raises(InputError, match="starts"):
-        closure.assembly_modes(paper_robot.loop, paper_robot.actuation, np.zeros(6), starts=starts)
+@pytest.mark.parametrize("angles", [[0.1] * 5, [0.1, np.inf, 0, 0, 0, 0], "abc", None])
+def test_bad_mode_actives_are_rejected(paper_robot, angles):
+    """The actives of an enumeration are six finite angles, or an InputError."""
+    with pytest.raises(InputError, match="6 finite angles"):
+        paper_robot.assembly_modes(angles)
 
 
 def test_track_accepts_a_start_closed_to_the_closure_tolerance(paper_robot):

@@ -46,9 +46,7 @@ def test_progress_must_be_callable_before_any_work(robot):
 
 @pytest.mark.parametrize("seed", [-1, 2.0, "a", True])
 def test_seeds_are_whole_numbers(robot, seed):
-    """Seeds of the assembly-mode search and the workspace draw are whole numbers >= 0."""
-    with pytest.raises(InputError, match="seed"):
-        robot.assembly_modes(np.zeros(6), starts=2, seed=seed)
+    """Seeds of the workspace draw are whole numbers >= 0."""
     with pytest.raises(InputError, match="seed"):
         robot.sample_workspace(2, 0.1, seed=seed)
 
@@ -106,11 +104,11 @@ def test_closure_track_and_the_facade_take_the_same_order(robot):
 def test_assembly_modes_keep_the_actives_asked_for(robot):
     """Modes for actives beyond pi carry those actives, so tracking can start from them."""
     active = np.array([2 * np.pi + 0.05, 0.0, 0.0, 0.0, 0.0, 0.0])
-    modes = robot.assembly_modes(active, starts=16)
+    modes = robot.assembly_modes(active)
     assert modes
-    for q in modes:
-        assert np.array_equal(q[robot.active_columns], active)
-    Q = robot.track(np.linspace(active, active + 0.01, 3), modes[0])
+    for mode in modes:
+        assert np.array_equal(mode.q[robot.active_columns], active)
+    Q = robot.track(np.linspace(active, active + 0.01, 3), modes[0].q)
     assert Q.shape == (3, 12)
 
 

@@ -124,13 +124,11 @@ def test_solve_reports_a_solution_outside_the_limits(paper_knot):
 
 
 def test_assembly_modes_honour_limits(paper_knot):
-    """The flipped mode at home (D = pi) is dropped by limits of +-2 rad, or flagged on request."""
+    """The flipped mode at home (D = pi) is flagged outside limits of +-2 rad."""
     robot = lkm_pin.KnotManipulator(paper_knot, joint_limits=(-2.0, 2.0))
-    valid = closure.assembly_modes(robot.loop, robot.actuation, np.zeros(6), starts=128)
+    every = robot.assembly_modes(np.zeros(6))
+    valid = every.within_limits()
     assert len(valid) == 1 and np.allclose(valid[0].q, 0.0)
-    every = closure.assembly_modes(
-        robot.loop, robot.actuation, np.zeros(6), starts=128, within_limits=False
-    )
     assert len(every) == 2
     assert every[1].violations and not every[1].within_limits
     assert any(v.startswith("D=") for v in every[1].violations)
@@ -152,7 +150,7 @@ def test_tracking_stops_before_leaving_a_limit(paper_knot):
 def test_start_outside_limits_or_touching_is_refused(paper_knot, paper_robot):
     """A q_start outside the limits, or with touching links, is refused by track."""
     robot = lkm_pin.KnotManipulator(paper_knot)
-    modes = closure.assembly_modes(robot.loop, robot.actuation, np.zeros(6), starts=64)
+    modes = robot.assembly_modes(np.zeros(6))
     limited = lkm_pin.KnotManipulator(paper_knot, joint_limits=(-2.0, 2.0))
     with pytest.raises(lkm_pin.InputError, match="within the joint limits"):
         limited.track(np.zeros((3, 6)), q_start=modes[1].q)

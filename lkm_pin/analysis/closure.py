@@ -1,4 +1,4 @@
-r"""Finite motion: position-level loop closure, assembly modes, path tracking, singularities.
+r"""Finite motion: position-level loop closure, path tracking, singularities.
 
 With the active angles fixed, the six passive angles :math:`q_p` must make the
 closure error vanish,
@@ -31,7 +31,8 @@ before a joint leaves its limits.
 
 Both run in the engine (:mod:`lkm_pin.engine`); this module checks the
 inputs, turns the engine's typed outcomes into results and errors, and
-holds what is not an inner loop (assembly modes, paths).
+holds what is not an inner loop (paths). Assembly modes are in
+:mod:`lkm_pin.analysis.modes`.
 """
 
 from __future__ import annotations
@@ -70,9 +71,6 @@ from .interference import clearance_of
 #: The engine's iteration budget of one solve.
 MAX_ITERATIONS = DEFAULT_SETTINGS.max_iterations
 
-#: Distinct assembly modes differ by more than this in some joint angle [rad].
-MODE_DISTINCTION = 1e-6
-
 #: Path rows the engine tracks per call; between calls progress is reported and
 #: Ctrl-C is seen.
 TRACK_CHUNK = 2000
@@ -103,7 +101,7 @@ class ClosureResult:
         passive_jacobian: A matrix with the singular values of the paper's
             length-normalised J_p at q.
         violations: Joints outside their limits ("D=1.2 not in [-0.5, 1]"); only
-            :func:`assembly_modes` with ``within_limits=False`` returns such results.
+            :func:`solve` with ``check_limits=False`` returns such results.
     """
 
     q: NDArray[np.float64]
@@ -270,83 +268,9 @@ def solve_closure(
     return Q
 
 
-def _spread_guesses(count: int, seed: int) -> NDArray[np.float64]:
-    """Well spread passive-angle guesses in [-pi, pi)^6: a scrambled Halton set."""
-    primes = (2, 3, 5, 7, 11, 13)
-    rng = np.random.default_rng(seed)
-    shifts = rng.uniform(size=6)
-    points = np.empty((count, 6))
-    for d, base in enumerate(primes):
-        for i in range(count):
-            f, r, k = 1.0, 0.0, i + 1
-            while k > 0:
-                f /= base
-                r += f * (k % base)
-                k //= base
-            points[i, d] = r
-    return (np.mod(points + shifts, 1.0) - 0.5) * 2.0 * np.pi
-
-
-def _into_limits(q: NDArray[np.float64], limits: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Each angle moved by a multiple of 2 pi into its limits where one fits (same pose)."""
-    out = q.copy()
-    low, high = limits[:, 0], limits[:, 1]
-    for i in np.flatnonzero((q < low) | (q > high)):
-        shifted = q[i] + 2.0 * np.pi * np.ceil((low[i] - q[i]) / (2.0 * np.pi))
-        if shifted <= high[i]:
-            out[i] = shifted
-    return out
-
-
 def wrap_angles(q: ArrayLike) -> NDArray[np.float64]:
     """Angles wrapped to [-pi, pi)."""
     return np.asarray(np.mod(np.asarray(q, dtype=float) + np.pi, 2.0 * np.pi) - np.pi)
-
-
-def assembly_modes(
-    loop: LoopModel,
-    actuation: Actuation,
-    active_angles: ArrayLike,
-    starts: int = 256,
-    seed: int = 0,
-    within_limits: bool = True,
-) -> list[ClosureResult]:
-    """Distinct closed configurations for the same active angles (multi-start search).
-
-    The six passive joints form a 6R chain whose end pose the active angles
-    fix; such a chain has at most 16 real inverse-kinematics solutions. This
-    runs :func:`solve` from ``starts`` well spread passive guesses (a
-    scrambled Halton set, plus home), keeps the converged ones, wraps angles
-    to [-pi, pi) and merges solutions closer than :data:`MODE_DISTINCTION`.
-    Each returned mode is verified by its closure error. It is a search, not
-    a completeness proof: a mode with a small basin of attraction can be missed.
-
-    Returns:
-        The modes, the one nearest home first, then by distance from home.
-    """
-    actives = check_active_angles(actuation, active_angles)
-    starts = check_count("starts", starts, 0, "a number of starts >= 0")
-    seed = check_count("seed", seed, 0, "a whole number >= 0")
-    guesses = np.zeros((starts + 1, loop.n))
-    guesses[1:, actuation.passive_columns] = _spread_guesses(starts, seed)
-    found: list[ClosureResult] = []
-    for guess in guesses:
-        try:
-            result = solve(loop, actuation, actives, guess, check_limits=False)
-        except ClosureError:
-            continue
-        q = _into_limits(wrap_angles(result.q), loop.limits)
-        q[actuation.active_columns] = actives  # the actives asked for, not their wrap
-        if any(np.max(np.abs(wrap_angles(q - m.q))) <= MODE_DISTINCTION for m in found):
-            continue
-        violations = tuple(limit_violations(loop, q))
-        found.append(
-            ClosureResult(
-                q, result.iterations, result.error_norm, result.passive_jacobian, violations
-            )
-        )
-    found.sort(key=lambda m: float(np.linalg.norm(m.q)))
-    return [m for m in found if m.within_limits] if within_limits else found
 
 
 def describe_stop(loop: LoopModel, result: TrackResult) -> str:

@@ -9,7 +9,8 @@ Subcommands:
 * ``lkm rates R1 ... R6``: passive rates and end-effector twist for given active rates.
 * ``lkm urdf``: write the URDF of a trefoil manipulator.
 * ``lkm info``: mobility, loop Jacobian and admissible active sets at home.
-* ``lkm solve A1 ... A6``: close the loop (``--modes``: all assembly modes found).
+* ``lkm solve A1 ... A6``: close the loop on the branch through home.
+* ``lkm modes A1 ... A6``: every assembly mode, certified complete.
 * ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
 * ``lkm singular``: singular values, determinant and condition of J_p.
 * ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
@@ -33,7 +34,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import __version__
-from ..analysis.closure import assembly_modes, solve
+from ..analysis.closure import solve
+from ..analysis.modes import METHOD, assembly_modes
 from ..analysis.workspace import plot as plot_workspace
 from ..errors import InputError, Interrupted, TrackingError
 from ..files import check_suffix, check_writable, write_text
@@ -52,6 +54,7 @@ from .contract import (
 )
 
 if TYPE_CHECKING:
+    from ..analysis.modes import PathModes
     from ..analysis.workspace import WorkspaceResult
     from ..view import Viewer
 
@@ -231,27 +234,42 @@ def _labelled(robot: KnotManipulator, q: np.ndarray) -> str:
 def cmd_solve(args: argparse.Namespace) -> int:
     """Close the loop for given active angles and print the configuration."""
     robot = _robot_from_args(args)
-    if args.starts < 0:
-        raise InputError("--starts", args.starts, "a whole number of starts >= 0")
     if args.modes:
-        modes = assembly_modes(robot.loop, robot.actuation, args.angles, starts=args.starts)
-        print(
-            f"{len(modes)} assembly modes found from {args.starts + 1} starts "
-            "(a search, not a completeness proof):"
-        )
-        for k, mode in enumerate(modes):
-            print(f"mode {k}: {_labelled(robot, mode.q)}")
-            print(
-                f"        closure error {mode.error_norm:.2e}, "
-                f"sigma_min/sigma_max of J_p {mode.smallest_singular_value:.4g}"
-            )
-        return 0
+        return cmd_modes(args)
     result = solve(robot.loop, robot.actuation, args.angles, args.guess)
     print(f"closed configuration (loop order, rad):\n  {_labelled(robot, result.q)}")
     print(
         f"closure error {result.error_norm:.2e} after {result.iterations} iterations; "
         f"sigma_min/sigma_max of J_p {result.smallest_singular_value:.4g}"
     )
+    return 0
+
+
+def cmd_modes(args: argparse.Namespace) -> int:
+    """Print every assembly mode for given active angles, with its figures."""
+    robot = _robot_from_args(args)
+    modes = assembly_modes(robot.loop, robot.actuation, args.angles)
+    count = "1 assembly mode" if len(modes) == 1 else f"{len(modes)} assembly modes"
+    print(f"{count} of {modes.complex_count} complex solutions of the passive chain")
+    if modes.complete:
+        print(f"complete: {METHOD}, every check passed")
+    else:
+        print(f"NOT certified complete ({modes.problem}): these are the modes found")
+    if modes.merged:
+        print(f"{modes.merged} real eigenvalues merged into modes already found (a double root)")
+    for k, mode in enumerate(modes, start=1):
+        print(f"mode {k}: {_labelled(robot, mode.q)}")
+        c = mode.clearance
+        limits = (
+            "within limits"
+            if mode.within_limits
+            else "outside limits: " + ", ".join(mode.violations)
+        )
+        print(
+            f"        closure error {mode.error_norm:.2e}, sigma_min/sigma_max of J_p "
+            f"{mode.sigma:.4g}, clearance {c.distance:.4g} (links {c.names[0]} and "
+            f"{c.names[1]}), {limits}"
+        )
     return 0
 
 
@@ -346,23 +364,30 @@ def cmd_track(args: argparse.Namespace) -> int:
             print(file=sys.stderr)
         configurations, status = np.asarray(exc.partial), interrupt_status()
         stopped = f"{interrupt_words()} after {exc.done} of {exc.total} path rows; "
+    modes = robot.path_modes(configurations) if args.modes and len(configurations) else None
     if args.format == "json":
-        text = (
-            json.dumps(
-                {
-                    "labels": list(robot.labels),
-                    "active": robot.active,
-                    "configurations": np.asarray(configurations).tolist(),
-                }
-            )
-            + "\n"
-        )
+        document: dict[str, object] = {
+            "labels": list(robot.labels),
+            "active": robot.active,
+            "configurations": np.asarray(configurations).tolist(),
+        }
+        if modes is not None:
+            document["mode"] = list(modes.labels)
+            document["real_modes"] = modes.counts.tolist()
+            document["nearest_mode"] = [None if math.isinf(x) else x for x in modes.nearest]
+        text = json.dumps(document) + "\n"
     else:
         out = io.StringIO()
-        out.write(",".join(robot.labels) + "\n")
-        for q in configurations:
-            out.write(",".join(repr(float(x)) for x in q) + "\n")
+        extra = ",mode,real_modes,nearest_mode" if modes is not None else ""
+        out.write(",".join(robot.labels) + extra + "\n")
+        for t, q in enumerate(configurations):
+            row = ",".join(repr(float(x)) for x in q)
+            if modes is not None:
+                row += f",{modes.labels[t]},{modes.counts[t]},{float(modes.nearest[t])!r}"
+            out.write(row + "\n")
         text = out.getvalue()
+    if modes is not None:
+        print(f"lkm track: {_describe_modes(modes)}", file=sys.stderr)
     if args.output in (None, "-"):
         sys.stdout.write(text)
         sys.stdout.flush()
@@ -375,6 +400,24 @@ def cmd_track(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return status
+
+
+def _describe_modes(modes: PathModes) -> str:
+    """One line on the modes along a tracked path."""
+    labels = sorted(set(modes.labels))
+    on = f"on mode {labels[0]} throughout" if len(labels) == 1 else f"on modes {labels}"
+    low, high = int(modes.counts.min()), int(modes.counts.max())
+    counts = f"{low} real modes" if low == high else f"{low} to {high} real modes"
+    text = f"{on}; {counts} along the path"
+    if not modes.complete:
+        text += " (not every row certified complete)"
+    if modes.meetings:
+        t = min(modes.meetings, key=lambda r: modes.nearest[r])
+        text += (
+            f"; passes within {modes.nearest[t]:.3g} rad of mode {modes.nearest_labels[t]} "
+            f"at row {t}, near where the two meet (sigma_min/sigma_max of J_p {modes.sigma[t]:.3g})"
+        )
+    return text
 
 
 def cmd_singular(args: argparse.Namespace) -> int:
@@ -671,10 +714,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="a full configuration (loop order) to start from",
     )
-    solve_p.add_argument("--modes", action="store_true", help="search all assembly modes")
-    solve_p.add_argument("--starts", type=int, default=256, help="starts of the mode search")
+    solve_p.add_argument("--modes", action="store_true", help="every assembly mode (as lkm modes)")
     _add_knot_options(solve_p)
     solve_p.set_defaults(func=cmd_solve)
+
+    modes_p = sub.add_parser("modes", help="every assembly mode for given active angles")
+    modes_p.add_argument("angles", type=float, nargs="+", help="active joint angles [rad]")
+    _add_knot_options(modes_p)
+    modes_p.set_defaults(func=cmd_modes)
 
     track_p = sub.add_parser("track", help="track a path of active angles")
     track_p.add_argument(
@@ -688,6 +735,11 @@ def build_parser() -> argparse.ArgumentParser:
     track_p.add_argument("--format", choices=("csv", "json"), default="csv")
     track_p.add_argument("-o", "--output", default=None, help="output file (default stdout)")
     track_p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    track_p.add_argument(
+        "--modes",
+        action="store_true",
+        help="label each row's assembly mode and report where the path nears two modes meeting",
+    )
     _add_knot_options(track_p)
     track_p.set_defaults(func=cmd_track)
 

@@ -47,6 +47,8 @@
 #include <pinocchio/multibody/model.hpp>
 #include <pinocchio/spatial/explog.hpp>
 
+#include "modes.hpp"
+
 #include <coal/BV/AABB.h>
 #include <coal/collision_data.h>
 #include <coal/distance_func_matrix.h>
@@ -189,6 +191,23 @@ struct TrackResult {
   bool stopped() const { return reason != StopReason::none; }
 };
 
+// Every assembly mode at given actives (see modes.hpp), polished by Newton.
+struct ModeResult {
+  RowMatX configurations;       // one row per real mode, passive angles wrapped to [-pi, pi)
+  VecX error_norm, sigma;       // |e| and sigma_min / sigma_max of the normalised J_p, per mode
+  VecX clearance;               // smallest capsule distance per mode (inf without capsules)
+  Eigen::VectorXi link1, link2;  // the two links of that distance
+  Eigen::VectorXi iterations;   // Newton iterations of each polish
+  int complex_count = 0;        // complex solutions of the passive chain (real ones included)
+  int real_eigenvalues = 0;     // real eigenvalues (candidates), before polishing
+  int merged = 0;               // candidates that polished onto another one's mode (double roots)
+  bool complete = false;        // every check passed: the modes are all there are
+  std::string problem;          // what failed otherwise
+  int first = 0;                // the passive joint (0..5) that had role 1
+  bool reversed = false;        // whether the roles ran backwards around the loop
+  int attempts = 0;             // eliminations tried
+};
+
 // ------------------------------------------------------------------ engine
 
 struct ReleaseGIL {
@@ -211,12 +230,23 @@ double sigma_ratio_bound(const Mat6& m) {
   return 1.0 / (m.norm() * lu.inverse().norm());
 }
 
+// A candidate mode may move this far [rad] when polished; modes closer than
+// kModeDistinction [rad] in every angle are one.
+constexpr double kModePolishDistance = 1e-3;
+constexpr double kModeDistinction = 1e-6;
+
 // The angle in (-pi, pi] of the same pose, with sin and cos's exact argument
 // reduction (fmod by the double 2 pi drifts from it beyond about 1e12 rad).
 double wrap(double angle) {
   double s, c;
   ::sincos(angle, &s, &c);
   return std::atan2(s, c);
+}
+
+// The same in [-pi, pi).
+double wrap_below(double angle) {
+  const double w = wrap(angle);
+  return w == M_PI ? -M_PI : w;
 }
 
 // ------------------------------------------------------------------ lean data
@@ -657,6 +687,7 @@ class Engine {
     derivative();
     Eigen::FullPivLU<Mat6> lu(columns6(de_, passive_));
     if (lu.isInvertible()) tangent_ = -lu.solve(columns(de_, active_));
+    eliminator_.reset(new modes::Eliminator(loop_jacobian_here(), scale_, passive_));
   }
 
   int n() const { return int(joint_ids_.size()); }
@@ -911,6 +942,98 @@ class Engine {
   bool regular(const SolveResult& r) const {
     return r.sigma_bound > s_.singular_tolerance ||
            sigma_ratio(r.passive_matrix) > s_.singular_tolerance;
+  }
+
+  // Every real closed configuration at these actives: the elimination of
+  // modes.hpp, each candidate polished by Newton; an attempt whose checks or
+  // polishing fail is retried with another first joint and other offsets.
+  ModeResult assembly_modes(const VecX& actives) {
+    const VecX a = check_active(actives);
+    VecX q = VecX::Zero(n());
+    for (std::size_t k = 0; k < active_.size(); ++k) q[active_[k]] = a[k];
+    Lock lock(*this);
+    ModeResult best;
+    std::vector<std::string> problems;
+    for (int attempt = 0; attempt < eliminator_->attempts(); ++attempt) {
+      ModeResult r = polish(eliminator_->run(q, attempt));
+      if (r.complete || attempt == 0) best = r;
+      best.attempts = attempt + 1;
+      if (r.complete) return best;
+      if (std::find(problems.begin(), problems.end(), r.problem) == problems.end())
+        problems.push_back(r.problem);
+    }
+    best.problem.clear();
+    for (const std::string& p : problems) best.problem += (best.problem.empty() ? "" : "; ") + p;
+    return best;
+  }
+
+  ModeResult polish(const modes::Elimination& e) {
+    ModeResult r;
+    r.complex_count = e.complex_count;
+    r.real_eigenvalues = e.real_count;
+    r.first = e.first;
+    r.reversed = e.reversed;
+    r.merged = e.merged;
+    r.problem = e.problem;
+    std::vector<VecX> found;
+    std::vector<SolveResult> results;
+    std::vector<int> its;
+    if (e.problem.empty()) {
+      for (const VecX& candidate : e.candidates) {
+        VecX angles = candidate;
+        bool stagnated = false;
+        const int it = newton(angles, s_.max_iterations, false, stagnated);
+        if (!converged()) {
+          r.problem = "a real eigenvalue did not polish to a closed configuration";
+          break;
+        }
+        double moved = 0.0;
+        for (int i = 0; i < n(); ++i) moved = std::max(moved, std::abs(wrap(angles[i] - candidate[i])));
+        if (moved > kModePolishDistance) {
+          r.problem = "a real eigenvalue polished to a configuration " + std::to_string(moved) +
+                      " rad away";
+          break;
+        }
+        for (int k = 0; k < 6; ++k) angles[passive_[k]] = wrap_below(angles[passive_[k]]);
+        bool same = false;
+        for (const VecX& other : found) {
+          double gap = 0.0;
+          for (int i = 0; i < n(); ++i) gap = std::max(gap, std::abs(wrap(angles[i] - other[i])));
+          same = same || gap <= kModeDistinction;
+        }
+        if (same) {
+          ++r.merged;
+          continue;
+        }
+        SolveResult s;
+        VecX kept = angles;
+        evaluate(kept);
+        finish(s, kept, it, stagnated);
+        found.push_back(s.angles);
+        results.push_back(s);
+        its.push_back(it);
+      }
+    }
+    r.complete = r.problem.empty();
+    const int k = int(found.size());
+    r.configurations.resize(k, n());
+    r.error_norm.resize(k);
+    r.sigma.resize(k);
+    r.clearance.resize(k);
+    r.link1.resize(k);
+    r.link2.resize(k);
+    r.iterations.resize(k);
+    for (int m = 0; m < k; ++m) {
+      r.configurations.row(m) = found[m].transpose();
+      r.error_norm[m] = results[m].error_norm;
+      r.sigma[m] = sigma_ratio(results[m].passive_matrix);
+      const Clearance c = measure(found[m]);
+      r.clearance[m] = c.distance;
+      r.link1[m] = c.link1;
+      r.link2[m] = c.link2;
+      r.iterations[m] = its[m];
+    }
+    return r;
   }
 
   // The smallest clearance between non-adjacent links at angles.
@@ -1254,6 +1377,7 @@ class Engine {
   bool jacobians_fresh_ = false;
   VecX q_pin_, measure_q_;
   Mat6x jc_, de_, loop_, tangent_;
+  std::unique_ptr<modes::Eliminator> eliminator_;
   std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
   bool curvature_known_ = false;
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
@@ -1580,6 +1704,20 @@ BOOST_PYTHON_MODULE(_engine) {
       .value("JOINT_STEP", StopCause::joint_step)
       .value("BRANCH", StopCause::branch);
 
+#define MODE_ARRAY(name) .add_property(#name, bp::make_getter(&ModeResult::name, bp::return_value_policy<bp::return_by_value>()))
+  bp::class_<ModeResult>("ModeResult", bp::no_init)
+      MODE_ARRAY(configurations) MODE_ARRAY(error_norm) MODE_ARRAY(sigma) MODE_ARRAY(clearance)
+      MODE_ARRAY(link1) MODE_ARRAY(link2) MODE_ARRAY(iterations)
+      .def_readonly("complex_count", &ModeResult::complex_count)
+      .def_readonly("real_eigenvalues", &ModeResult::real_eigenvalues)
+      .def_readonly("merged", &ModeResult::merged)
+      .def_readonly("complete", &ModeResult::complete)
+      .def_readonly("problem", &ModeResult::problem)
+      .def_readonly("first", &ModeResult::first)
+      .def_readonly("reversed", &ModeResult::reversed)
+      .def_readonly("attempts", &ModeResult::attempts);
+#undef MODE_ARRAY
+
   bp::enum_<VelocityStatus>("VelocityStatus")
       .value("OK", VelocityStatus::ok)
       .value("NOT_CLOSED", VelocityStatus::not_closed)
@@ -1675,7 +1813,8 @@ BOOST_PYTHON_MODULE(_engine) {
       .def("clearance", &Engine::clearance)
       .def("distances", &Engine::distances)
       .def("placements", &Engine::placements)
-      .def("primitive_times", &Engine::primitive_times);
+      .def("primitive_times", &Engine::primitive_times)
+      .def("assembly_modes", &Engine::assembly_modes);
 
   bp::def("tracker", &make_tracker, (bp::arg("engine"), bp::arg("start"), bp::arg("check_interference")),
           "A continuation from a closed configuration (see Tracker.run).");

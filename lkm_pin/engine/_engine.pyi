@@ -94,6 +94,23 @@ class Clearance:
     link1: int
     link2: int
 
+class ModeResult:
+    configurations: NDArray[np.float64]
+    error_norm: NDArray[np.float64]
+    sigma: NDArray[np.float64]
+    clearance: NDArray[np.float64]
+    link1: NDArray[np.int32]
+    link2: NDArray[np.int32]
+    iterations: NDArray[np.int32]
+    complex_count: int
+    real_eigenvalues: int
+    merged: int
+    complete: bool
+    problem: str
+    first: int
+    reversed: bool
+    attempts: int
+
 class SolveResult:
     angles: NDArray[np.float64]
     iterations: int
@@ -165,5 +182,6 @@ class Engine:
     def distances(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def placements(self, angles: NDArray[np.float64]) -> Placements: ...
     def primitive_times(self, angles: NDArray[np.float64], count: int) -> dict[str, Any]: ...
+    def assembly_modes(self, actives: NDArray[np.float64]) -> ModeResult: ...
 
 def tracker(engine: Engine, start: NDArray[np.float64], check_interference: bool) -> Tracker: ...

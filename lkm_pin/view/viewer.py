@@ -48,6 +48,7 @@ from ..files import atomic_path
 from ..inputs import as_real_array
 
 if TYPE_CHECKING:
+    from ..analysis.modes import ModeSet
     from ..manipulator import KnotManipulator
     from ..screws import Twist
 
@@ -536,6 +537,69 @@ class Viewer:
         geometry = mg.PointsGeometry(cloud.T.astype(np.float32), color=colours.T.astype(np.float32))
         size = 0.01 * self.extent
         self.meshcat[f"{ROOT}/{name}"].set_object(mg.Points(geometry, mg.PointsMaterial(size=size)))
+
+    def show_modes(self, modes: ModeSet | ArrayLike, spacing: float = 1.25) -> list[str]:
+        """Show assembly modes side by side, each captioned with its number and sigma.
+
+        The first mode is shown on the robot itself (with its joint axes and
+        labels); each other is a copy of the sticks and joints placed beside
+        it along the view's horizontal, alternately right and left, ``spacing``
+        times the knot's extent apart, and the camera moves back to take in the
+        row. ``modes`` is a :class:`~lkm_pin.analysis.modes.ModeSet` or a
+        (k, n) array of configurations. Returns the node path of each mode.
+        """
+        if hasattr(modes, "configurations"):
+            Q = np.asarray(modes.configurations, dtype=float)
+            sigmas = [m.sigma for m in modes]  # type: ignore[union-attr]
+        else:
+            Q = as_real_array(modes)
+            sigmas = None
+        if Q.ndim != 2 or Q.shape[1] != self.robot.n or len(Q) < 1 or not np.isfinite(Q).all():
+            raise InputError(
+                "modes",
+                getattr(Q, "shape", modes),
+                f"a ModeSet with a mode or a (k, {self.robot.n}) array of configurations",
+            )
+        if not (isinstance(spacing, int | float) and math.isfinite(spacing) and spacing > 0):
+            raise InputError("spacing", spacing, "a positive multiple of the knot's extent")
+        self.meshcat[f"{ROOT}/modes"].delete()
+        self._mode_copies = getattr(self, "_mode_copies", [])
+        right, up = _view_basis()
+        low = self.robot.knot.vertices.min(axis=0)
+        high = self.robot.knot.vertices.max(axis=0)
+        centre = 0.5 * (low + high)
+        paths = [f"{ROOT}/robot"]
+        self.show(Q[0])
+        height = 0.9 * self.label_height
+        for k in range(len(Q)):
+            side = 0 if k == 0 else (1 if k % 2 else -1) * ((k + 1) // 2)
+            offset = side * spacing * self.extent * right
+            if k > 0:
+                while len(self._mode_copies) < k:
+                    copy = MeshcatVisualizer(
+                        self.robot.model, self.robot.loop.geometry, self.visual_model
+                    )
+                    copy.initViewer(viewer=self.meshcat)
+                    self._mode_copies.append(copy)
+                node = f"{ROOT}/modes/{k + 1}"
+                copy = self._mode_copies[k - 1]
+                copy.loadViewerModel(rootNodeName=node)
+                T = np.eye(4)
+                T[:3, 3] = offset
+                self.meshcat[node].set_transform(T)
+                copy.display(self.robot.to_pinocchio(Q[k]))
+                paths.append(node)
+            text = f"mode {k + 1}" + ("" if sigmas is None else f" s={sigmas[k]:.2g}")
+            flat = text_segments(text, height)
+            width = float(flat[:, 0].max())
+            anchor = centre + offset + 0.62 * self.extent * up - 0.5 * width * right
+            caption = anchor + flat[:, :1] * right + flat[:, 1:] * up
+            self.meshcat[f"{ROOT}/modes/captions/{k + 1}"].set_object(
+                _line_object(caption, LABEL_COLOUR)
+            )
+        reach = max(abs(1 if k % 2 else -1) * ((k + 1) // 2) for k in range(len(Q)))
+        self.set_camera(VIEW_FROM, CAMERA_DISTANCE * (1.0 + 1.1 * spacing * reach))
+        return paths
 
     def play(self, path: ArrayLike, fps: float = 30.0, live: bool = False) -> None:
         """Animate a (T, n) path of configurations (loop order).
