@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import lkm_pin
-from lkm_pin.errors import ViewerError
+from lkm_pin.errors import InputError, ViewerError
 from lkm_pin.view import viewer as viewer_module
 from lkm_pin.view.viewer import CAMERA_DISTANCE, SCENE_SIZE, VIEW_FROM, Viewer, snapshot
 
@@ -260,3 +260,32 @@ def test_a_server_that_does_not_start_is_an_error_in_time(monkeypatch, program, 
         viewer_module._Server("127.0.0.1", None, None, 1.0)
     assert time.monotonic() - begin < 10
     assert started[0].poll() is not None  # not left running
+
+
+def _orange(image: np.ndarray) -> np.ndarray:
+    """Pixels of the copies' stick colour (0xE08020 lit: red over green over blue)."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return (r > 120) & (g > 50) & (g < r - 40) & (b < 70)
+
+
+def test_show_modes_draws_each_mode_beside_the_first(tmp_path, paper_robot):
+    """The second mode at home appears as a copy beside the robot, where nothing was before."""
+    chromium = _chromium()
+    modes = paper_robot.assembly_modes(np.zeros(6))
+    with Viewer(paper_robot, labels=False, axes=False) as v:
+        before = _pixels(snapshot(v, tmp_path / "one.png", WIDTH, HEIGHT, chromium=chromium))
+        paths = v.show_modes(modes)
+        after = _pixels(snapshot(v, tmp_path / "modes.png", WIDTH, HEIGHT, chromium=chromium))
+        with pytest.raises(InputError, match="modes"):
+            v.show_modes(np.zeros((0, 12)))
+        with pytest.raises(InputError, match="spacing"):
+            v.show_modes(modes, spacing=-1.0)
+    assert paths == ["lkm/robot", "lkm/modes/2"]
+    # Mode 2 is drawn right of centre (the view's horizontal): orange sticks appear
+    # in the right third, which showed only the ground before.
+    right = slice(2 * WIDTH // 3, WIDTH)
+    assert _orange(after[:, right]).sum() > 200
+    assert _orange(before[:, right]).sum() < 0.05 * _orange(after[:, right]).sum()
+    # Both modes' active joints are red: about twice the red area of one robot,
+    # which the camera, moved back, shows smaller.
+    assert _red(after).sum() > 0.3 * _red(before).sum()

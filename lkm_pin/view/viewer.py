@@ -60,6 +60,7 @@ SCENE_SIZE = 2.0
 AXIS_COLOUR = 0x333333
 LABEL_COLOUR = 0x111111
 TWIST_COLOUR = 0x10A040
+MODE_COLOUR = 0xE08020
 #: Direction the camera looks from, in the fixed frame (x, y, z), and its distance
 #: from the knot's centre [Meshcat units]; labels face this direction.
 VIEW_FROM = np.array([1.0, -1.6, 0.9])
@@ -337,6 +338,27 @@ def _view_basis() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     return np.cross(up, towards_camera), up
 
 
+def _prisms(points: NDArray[np.float64], radius: float) -> tuple[NDArray, NDArray]:
+    """Vertices and triangles of a square prism of half-width radius along each stick of a loop."""
+    vertices, faces = [], []
+    for i in range(len(points)):
+        a, b = points[i], points[(i + 1) % len(points)]
+        axis = (b - a) / np.linalg.norm(b - a)
+        helper = np.eye(3)[int(np.argmin(np.abs(axis)))]
+        u = np.cross(axis, helper)
+        u *= radius / np.linalg.norm(u)
+        w = np.cross(axis, u)
+        corners = [u + w, u - w, -u - w, -u + w]
+        base = len(vertices)
+        vertices += [a + c for c in corners] + [b + c for c in corners]
+        for j in range(4):
+            k = (j + 1) % 4
+            faces += [(base + j, base + k, base + 4 + k), (base + j, base + 4 + k, base + 4 + j)]
+        faces += [(base, base + 2, base + 1), (base, base + 3, base + 2)]
+        faces += [(base + 4, base + 5, base + 6), (base + 4, base + 6, base + 7)]
+    return np.array(vertices, dtype=np.float32), np.array(faces, dtype=np.uint32)
+
+
 def _line_object(points: NDArray[np.float64], colour: int) -> mg.LineSegments:
     return mg.LineSegments(
         mg.PointsGeometry(np.asarray(points, dtype=np.float32).T),
@@ -542,11 +564,12 @@ class Viewer:
         """Show assembly modes side by side, each captioned with its number and sigma.
 
         The first mode is shown on the robot itself (with its joint axes and
-        labels); each other is a copy of the sticks and joints placed beside
-        it along the view's horizontal, alternately right and left, ``spacing``
-        times the knot's extent apart, and the camera moves back to take in the
-        row. ``modes`` is a :class:`~lkm_pin.analysis.modes.ModeSet` or a
-        (k, n) array of configurations. Returns the node path of each mode.
+        labels); each other is drawn beside it, along the view's horizontal,
+        alternately right and left, ``spacing`` times the knot's extent apart:
+        its sticks as one orange mesh of square prisms of the stick radius, its
+        joints as points (active red, passive grey). The camera moves back to
+        take in the row. ``modes`` is a :class:`~lkm_pin.analysis.modes.ModeSet`
+        or a (k, n) array of configurations. Returns the node path of each mode.
         """
         if hasattr(modes, "configurations"):
             Q = np.asarray(modes.configurations, dtype=float)
@@ -562,32 +585,34 @@ class Viewer:
             )
         if not (isinstance(spacing, int | float) and math.isfinite(spacing) and spacing > 0):
             raise InputError("spacing", spacing, "a positive multiple of the knot's extent")
+        robot = self.robot
         self.meshcat[f"{ROOT}/modes"].delete()
-        self._mode_copies = getattr(self, "_mode_copies", [])
         right, up = _view_basis()
-        low = self.robot.knot.vertices.min(axis=0)
-        high = self.robot.knot.vertices.max(axis=0)
+        low, high = robot.knot.vertices.min(axis=0), robot.knot.vertices.max(axis=0)
         centre = 0.5 * (low + high)
-        paths = [f"{ROOT}/robot"]
         self.show(Q[0])
+        paths = [f"{ROOT}/robot"]
         height = 0.9 * self.label_height
-        for k in range(len(Q)):
-            side = 0 if k == 0 else (1 if k % 2 else -1) * ((k + 1) // 2)
+        active = np.zeros(robot.n, dtype=bool)
+        active[robot.active_columns] = True
+        sides = [0] + [(1 if k % 2 else -1) * ((k + 1) // 2) for k in range(1, len(Q))]
+        for k, (q, side) in enumerate(zip(Q, sides, strict=True)):
             offset = side * spacing * self.extent * right
+            node = f"{ROOT}/modes/{k + 1}"
             if k > 0:
-                while len(self._mode_copies) < k:
-                    copy = MeshcatVisualizer(
-                        self.robot.model, self.robot.loop.geometry, self.visual_model
-                    )
-                    copy.initViewer(viewer=self.meshcat)
-                    self._mode_copies.append(copy)
-                node = f"{ROOT}/modes/{k + 1}"
-                copy = self._mode_copies[k - 1]
-                copy.loadViewerModel(rootNodeName=node)
-                T = np.eye(4)
-                T[:3, 3] = offset
-                self.meshcat[node].set_transform(T)
-                copy.display(self.robot.to_pinocchio(Q[k]))
+                points = robot.joint_positions(q) + offset
+                vertices, faces = _prisms(points, robot.link_radius)
+                self.meshcat[f"{node}/sticks"].set_object(
+                    mg.TriangularMeshGeometry(vertices, faces),
+                    mg.MeshLambertMaterial(color=MODE_COLOUR),
+                )
+                colours = np.where(active[:, None], [[0.85, 0.1, 0.1]], [[0.8, 0.8, 0.8]])
+                joints = mg.PointsGeometry(
+                    points.T.astype(np.float32), color=colours.T.astype(np.float32)
+                )
+                self.meshcat[f"{node}/joints"].set_object(
+                    mg.Points(joints, mg.PointsMaterial(size=4.0 * robot.link_radius * self.scale))
+                )
                 paths.append(node)
             text = f"mode {k + 1}" + ("" if sigmas is None else f" s={sigmas[k]:.2g}")
             flat = text_segments(text, height)
@@ -597,8 +622,8 @@ class Viewer:
             self.meshcat[f"{ROOT}/modes/captions/{k + 1}"].set_object(
                 _line_object(caption, LABEL_COLOUR)
             )
-        reach = max(abs(1 if k % 2 else -1) * ((k + 1) // 2) for k in range(len(Q)))
-        self.set_camera(VIEW_FROM, CAMERA_DISTANCE * (1.0 + 1.1 * spacing * reach))
+        reach = max(abs(side) for side in sides)
+        self.set_camera(VIEW_FROM, CAMERA_DISTANCE * (1.0 + 0.8 * spacing * reach))
         return paths
 
     def play(self, path: ArrayLike, fps: float = 30.0, live: bool = False) -> None:
