@@ -19,6 +19,7 @@ _EXPORTS = {
     "SingularityReport": ".analysis.singularity",
     "Mobility": ".analysis.velocity",
     "ActiveSetError": ".errors",
+    "BranchError": ".errors",
     "ClosureConditionError": ".errors",
     "ClosureError": ".errors",
     "InputError": ".errors",
@@ -40,6 +41,7 @@ _EXPORTS = {
 
 __all__ = [
     "ActiveSetError",
+    "BranchError",
     "ClosureConditionError",
     "ClosureError",
     "ClosureResult",
@@ -83,6 +85,7 @@ if TYPE_CHECKING:
     from .analysis.velocity import Mobility
     from .errors import (
         ActiveSetError,
+        BranchError,
         ClosureConditionError,
         ClosureError,
         InputError,

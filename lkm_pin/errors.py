@@ -187,6 +187,58 @@ class ClosureError(LKMError):
         self.smallest_singular_value = smallest_singular_value
 
 
+class BranchError(ClosureError):
+    """No closed configuration on the branch of the start for the active angles asked for.
+
+    The branch solve (:func:`lkm_pin.analysis.closure.solve_branch`) tracks the
+    straight line of active angles from its start (home or the guess) to the
+    angles asked for; this is raised when that tracking stops or cannot begin
+    (``stop`` says why), or when the line is too long to track (``stop`` None).
+
+    Attributes:
+        stop: What stopped the tracking, a :class:`StopReason`, or None.
+        detail: The cause in words ("sigma_min / sigma_max of J_p would fall to 9.2e-05").
+        fraction: The share s of the line reached, 0 at the start and 1 at the
+            angles asked for.
+        smallest_singular_value: sigma_min / sigma_max of the normalised J_p at
+            the furthest configuration reached.
+        configuration: The furthest closed configuration reached, loop order.
+        links: For a stop at an interference, the two links that would touch.
+        reason: ``"<stop>: <detail>"`` (the detail alone without a stop).
+    """
+
+    def __init__(
+        self,
+        stop: StopReason | None,
+        detail: str,
+        fraction: float,
+        smallest_singular_value: float,
+        configuration: object,
+        start: str = "home",
+        links: tuple[str, str] | None = None,
+    ) -> None:
+        if stop is None:
+            message = f"loop closure failed: {detail}"
+        else:
+            message = (
+                f"loop closure failed: no closed configuration on the branch of {start}: "
+                f"tracking the straight line of active angles from {start} stops at "
+                f"s = {fraction:.4g} of it, {stop.value}: {detail} (smallest singular value of "
+                f"J_p there {smallest_singular_value:.3g}; the furthest configuration reached "
+                "is in .configuration)"
+            )
+        LKMError.__init__(self, message)
+        self.stop = stop
+        self.detail = detail
+        self.fraction = fraction
+        self.reason = detail if stop is None else f"{stop.value}: {detail}"
+        self.iterations = 0
+        self.error_norm = math.nan
+        self.smallest_singular_value = smallest_singular_value
+        self.configuration = configuration
+        self.links = links
+
+
 class TrackingError(LKMError):
     """Path tracking stopped before the end of the path.
 

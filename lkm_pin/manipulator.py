@@ -443,14 +443,25 @@ class KnotManipulator:
     # ------------------------------------------------------------------ finite motion
 
     def solve_closure(
-        self, active_angles: ArrayLike, q_guess: ArrayLike | None = None
+        self,
+        active_angles: ArrayLike,
+        q_guess: ArrayLike | None = None,
+        branch: str = "guess",
+        check_interference: bool = False,
     ) -> NDArray[np.float64]:
         """All joint angles closing the loop for these active angles.
 
-        A (k, n - 6) batch gives (k, n). See :func:`lkm_pin.analysis.closure.solve`
-        for the full result (iterations, singular values).
+        By default the closed configuration on the branch through q_guess
+        (home when omitted): the one that tracking the straight line of active
+        angles from the guess's to these reaches (``branch="any"``: the nearest
+        solution Newton finds). A (k, n - 6) batch gives (k, n). See
+        :func:`lkm_pin.analysis.closure.solve_closure`, and
+        :func:`~lkm_pin.analysis.closure.solve_branch` for the full result
+        (iterations, singular values, whether continuation was needed).
         """
-        return closure.solve_closure(self.loop, self.actuation, active_angles, q_guess)
+        return closure.solve_closure(
+            self.loop, self.actuation, active_angles, q_guess, branch, check_interference
+        )
 
     def assembly_modes(
         self, active_angles: ArrayLike, starts: int = 256, seed: int = 0, within_limits: bool = True

@@ -29,13 +29,20 @@ singular or changes the sign of its determinant (which would mean passing
 through a singularity onto another branch), before two links touch and
 before a joint leaves its limits.
 
-Both run in the engine (:mod:`lkm_pin.engine`); this module checks the
+:func:`solve_branch` (and :func:`solve_closure`, by default) returns the
+closed configuration on the branch through its start (home, or the guess):
+the one that tracking the straight line of active angles from the start's to
+the ones asked for reaches. Newton answers when a cheap test shows that its
+answer is that one; otherwise the line is tracked and the end polished.
+
+All of them run in the engine (:mod:`lkm_pin.engine`); this module checks the
 inputs, turns the engine's typed outcomes into results and errors, and
 holds what is not an inner loop (assembly modes, paths).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -46,6 +53,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..engine import (
     DEFAULT_SETTINGS,
+    BranchPath,
+    BranchResult,
+    Engine,
     EngineStop,
     SolveResult,
     SolveStatus,
@@ -54,7 +64,14 @@ from ..engine import (
     engine_for,
     new_tracker,
 )
-from ..errors import ClosureError, InputError, Interrupted, StopReason, TrackingError
+from ..errors import (
+    BranchError,
+    ClosureError,
+    InputError,
+    Interrupted,
+    StopReason,
+    TrackingError,
+)
 from ..inputs import (
     as_real_array,
     check_active_values,
@@ -104,6 +121,10 @@ class ClosureResult:
             length-normalised J_p at q.
         violations: Joints outside their limits ("D=1.2 not in [-0.5, 1]"); only
             :func:`assembly_modes` with ``within_limits=False`` returns such results.
+        method: How the answer was found: ``"newton"`` (the Newton solve alone;
+            from :func:`solve_branch`, accepted by its branch test) or
+            ``"continuation"`` (:func:`solve_branch` tracked the line of active
+            angles, then polished the end by Newton).
     """
 
     q: NDArray[np.float64]
@@ -111,6 +132,7 @@ class ClosureResult:
     error_norm: float
     passive_jacobian: NDArray[np.float64]
     violations: tuple[str, ...] = ()
+    method: str = "newton"
 
     @cached_property
     def smallest_singular_value(self) -> float:
@@ -215,20 +237,248 @@ def _result(
     return ClosureResult(angles, result.iterations, result.error_norm, matrix, violations)
 
 
+#: The values of ``branch`` (see :func:`solve_closure`).
+BRANCHES = ("guess", "any")
+
+
+def solve_branch(
+    loop: LoopModel,
+    actuation: Actuation,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None = None,
+    check_interference: bool = False,
+) -> ClosureResult:
+    """The closed configuration on the branch through q_guess (home when omitted).
+
+    The branch is defined by continuation: the answer is the configuration
+    that tracking (:func:`track`) the straight line of active angles from the
+    start's to ``active_angles`` reaches. The angles are used as given, not
+    wrapped: the line from 0 to 4 rad is that line, not the one to
+    4 - 2 pi, and it can end elsewhere.
+
+    * **Newton first.** From home this is the solve of :func:`solve` (from
+      home's second-order prediction, then from home itself), at the same
+      cost; from another start, Newton from the start's first-order
+      prediction (Eq. 10). Its answer is taken, with ``method="newton"``, when
+      the line is at most 1 rad long (largest active change,
+      ``Settings.branch_reach``), det J_p at the answer has the start's sign
+      (tracking never changes it: the tracker stops before a sign change),
+      and the answer's passive angles are within 0.1 rad
+      (``Settings.branch_residual``), each after wrapping, of the third-order
+      estimate of the branch's end from its derivatives at both ends,
+      q_p(0) + 2/3 T0 d + 1/6 d'C d + 1/3 T1 d (T0, T1 the tangents of
+      Eq. 10 at the start and at the answer, C the home curvature of the
+      prediction, d the change of the actives). From a start other than home
+      the estimate is the trapezoid q_p(0) + (T0 + T1) d / 2, within 0.2 rad
+      (``Settings.branch_residual_guess``). An answer whole turns away from
+      the estimate is moved by those turns. The test costs a few
+      matrix products on top of the solve (the inverse of J_p at the
+      answer is already at hand).
+    * **Measured** on the paper's trefoil against independent tracking of
+      the same lines, over 20000 seeded inputs uniform within +-0.5 rad of
+      home and 20000 within +-1.0 rad (and 2000 within +-0.2 rad): no answer
+      taken by the test is on another branch. Of the Newton answers on
+      another branch, those keeping the sign of det J_p are at least
+      1.06 rad (+-0.5) and 0.41 rad (+-1.0) from the estimate, 10.6 and 4.1
+      times the 0.1 rad accepted; the trapezoid's nearest wrong answers
+      are 1.33 and 0.55 rad away, 6.7 and 2.7 times its 0.2 rad. The fast
+      path answers 96.8 % of the inputs within +-0.2 rad, 49 % within
+      +-0.5 rad and 7 % within +-1.0 rad.
+    * **Otherwise continuation**: the line is tracked (the engine's tracker,
+      rows 0.05 rad apart, ``Settings.continuation_step``) and the end is
+      polished by Newton at exactly ``active_angles``, with
+      ``method="continuation"``.
+    * **A guess that is not closed** (closure error above the solve's
+      tolerance) is first closed by Newton at its own active angles; the
+      branch is the one through that closed configuration.
+    * **Interference** is not checked by default: the branch is a matter of
+      kinematics, as for :func:`solve`, and the fast path sees only the two
+      ends of the line. With ``check_interference=True`` the line is always
+      tracked, with the tracker's interference check. Joint limits are always
+      honoured: along the tracked line, and at the fast path's answer (a
+      branch that leaves the limits and comes back between the start and the
+      answer is not seen by the fast path).
+
+    Raises:
+        BranchError: (a :class:`ClosureError`) when tracking the line stops:
+            before a singularity (J_p's sigma_min / sigma_max would fall below
+            1e-4 or det J_p would change sign), before two links touch (with
+            ``check_interference``), before a joint leaves its limits, or if
+            the corrector fails on its smallest step; the message gives the
+            share s of the line reached and sigma_min / sigma_max of J_p there,
+            ``.stop`` the :class:`StopReason`, ``.fraction`` s and
+            ``.configuration`` the furthest closed configuration reached. Also
+            when the start itself is singular, outside the limits or touching,
+            and for lines longer than 100 rad (``Settings.max_line``, ``.stop``
+            None), which are not tracked.
+        ClosureError: If q_guess is not closed and Newton does not close it at
+            its own active angles, or (start and answer being equal) J_p is
+            singular at the answer or it violates the limits.
+    """
+    actives = check_active_angles(actuation, active_angles)
+    check_interference = check_flag("check_interference", check_interference)
+    guess = None if q_guess is None else check_configuration(q_guess, loop.labels, "q_guess")
+    engine = engine_for(loop, actuation)
+    result = engine.solve_branch(actives, guess, check_interference)
+    return _branch_answer(loop, actuation, engine, result, "home" if guess is None else "the guess")
+
+
+def _branch_answer(
+    loop: LoopModel, actuation: Actuation, engine: Engine, result: BranchResult, start: str
+) -> ClosureResult:
+    """The answer of a branch solve, or the error saying why there is none."""
+    path = result.path
+    if path == BranchPath.NOT_CLOSED:
+        failed = result.solve
+        raise ClosureError(
+            "q_guess is not closed, and Newton from it does not close the loop at its own "
+            "active angles",
+            failed.iterations,
+            failed.error_norm,
+            _sigma_ratio(np.asarray(failed.passive_matrix)),
+        )
+    if path == BranchPath.TOO_LONG:
+        raise BranchError(
+            None,
+            f"the straight line of active angles from {start} is {result.line:.4g} rad long "
+            f"(largest active change), beyond the {DEFAULT_SETTINGS.max_line:g} rad the branch "
+            "solve tracks (branch='any' solves for a nearby configuration instead)",
+            0.0,
+            math.nan,
+            np.asarray(result.start),
+            start,
+        )
+    if path == BranchPath.STOPPED:
+        stop = result.track
+        links = None
+        if stop.reason == EngineStop.INTERFERENCE:
+            c = stop.clearance
+            links = clearance_of(loop, c.distance, (c.link1, c.link2)).names
+        if result.tracked:
+            detail = describe_stop(loop, stop)
+        elif stop.reason == EngineStop.SINGULARITY:
+            detail = f"J_p is (nearly) singular at {start} (sigma_min / sigma_max {stop.value:.3g})"
+        elif stop.reason == EngineStop.JOINT_LIMIT:
+            low, high = loop.limits[stop.joint]
+            detail = (
+                f"joint {loop.labels[stop.joint]}={stop.joint_value:.6g} is outside "
+                f"[{low:g}, {high:g}] at {start}"
+            )
+        else:
+            assert links is not None
+            detail = f"links {links[0]} and {links[1]} touch at {start}"
+        raise BranchError(
+            _REASONS[stop.reason],
+            detail,
+            result.fraction,
+            stop.sigma,
+            np.asarray(stop.last_configuration),
+            start,
+            links,
+        )
+    answer = _result(loop, actuation, engine, result.solve, MAX_ITERATIONS, True)
+    if path == BranchPath.CONTINUATION:
+        answer = dataclasses.replace(answer, method="continuation")
+    return answer
+
+
 def solve_closure(
     loop: LoopModel,
     actuation: Actuation,
     active_angles: ArrayLike,
     q_guess: ArrayLike | None = None,
+    branch: str = "guess",
+    check_interference: bool = False,
 ) -> NDArray[np.float64]:
-    """The closed configuration of :func:`solve` (n angles), or (k, n) of them for (k, n - 6).
+    """The closed configuration (n angles), or (k, n) of them for (k, n - 6) active angles.
 
-    A batch is solved from home in one engine call; if any row has no closed
-    configuration with a regular J_p within the limits, ``ClosureError`` says
-    how many and which first, and carries the (k, n) array in
-    ``.configuration`` with NaN rows for those.
+    Args:
+        loop: The loop model.
+        actuation: The actuation.
+        active_angles: Angles of the active joints, ascending loop order
+            [rad], or a (k, n - 6) array of them.
+        q_guess: A full loop-order configuration: the start of the branch
+            (``"guess"``) or of the iteration (``"any"``); default home.
+        branch: ``"guess"`` (default): the configuration on the branch through
+            q_guess (home when omitted), the one tracking the straight line of
+            active angles from the start's reaches; see :func:`solve_branch`
+            for the test that lets Newton answer alone and what is raised.
+            ``"any"``: the nearest solution Newton finds, as :func:`solve`
+            (from q_guess, or from home's prediction and then home).
+        check_interference: With ``branch="guess"``, track the line with the
+            interference check (see :func:`solve_branch`).
+
+    A batch is solved row by row in one engine call: with ``branch="guess"``
+    each row on the branch through q_guess (home when omitted) along its own
+    line from the start, with ``branch="any"`` each row from home. If any row
+    has no answer (no closed configuration on the branch, or one with a
+    singular J_p or outside the limits), ``ClosureError`` says how many and
+    which first, and carries the (k, n) array in ``.configuration`` with NaN
+    rows for those.
     """
     engine = engine_for(loop, actuation)
+    if (
+        branch == "guess"
+        and q_guess is None
+        and check_interference is False
+        and is_float_vector(active_angles, len(actuation.active))
+    ):
+        # The common case, straight to the engine (which refuses non-finite input).
+        try:
+            closed = engine.close_on_branch(active_angles)
+        except ValueError:
+            closed = None
+        if isinstance(closed, np.ndarray):
+            return closed
+        if closed is not None:
+            return _branch_answer(loop, actuation, engine, closed, "home").q
+    if branch not in BRANCHES:
+        raise InputError("branch", branch, "'guess' (the branch through q_guess) or 'any'")
+    if branch == "any":
+        return _solve_any(loop, actuation, engine, active_angles, q_guess)
+    check_interference = check_flag("check_interference", check_interference)
+    actives = check_active_values(
+        active_angles,
+        actuation.name,
+        len(actuation.active),
+        "active_angles",
+        "angles",
+        "rad",
+        batch=True,
+    )
+    if actives.ndim == 1:
+        return solve_branch(loop, actuation, actives, q_guess, check_interference).q
+    guess = None if q_guess is None else check_configuration(q_guess, loop.labels, "q_guess")
+    start = "home" if guess is None else "the guess"
+    batch = engine.solve_branch_batch(actives, guess, check_interference)
+    Q = batch.configurations
+    failed = batch.ok == 0
+    if failed.any():
+        first = batch.first_failure
+        try:
+            _branch_answer(loop, actuation, engine, batch.failure, start)
+            why = "no answer"  # pragma: no cover - a failed row always raises
+        except ClosureError as exc:
+            why = exc.reason
+        raise ClosureError(
+            f"{int(failed.sum())} of {len(Q)} rows have no closed configuration on the branch "
+            f"of {start} with a regular J_p within the limits (the first is row {first}: {why})",
+            0,
+            math.nan,
+            math.nan,
+            configuration=Q,
+        )
+    return Q
+
+
+def _solve_any(
+    loop: LoopModel,
+    actuation: Actuation,
+    engine: Engine,
+    active_angles: ArrayLike,
+    q_guess: ArrayLike | None,
+) -> NDArray[np.float64]:
+    """``solve_closure(..., branch="any")``: Newton from q_guess, or from home for a batch."""
     if q_guess is None and is_float_vector(active_angles, len(actuation.active)):
         # The common case, straight to the engine (which refuses non-finite input).
         try:

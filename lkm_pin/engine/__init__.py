@@ -10,10 +10,10 @@ an :class:`~lkm_pin.model.Actuation`.
 
 * :class:`Settings`: every constant of the solve and the tracker, by name
   (defaults in ``_engine.cpp`` only; ``Settings()`` reads them).
-* :class:`SolveStatus`, :class:`EngineStop`, :class:`StopCause` and
-  :class:`VelocityStatus`: enums of the outcomes; :class:`SolveResult`,
-  :class:`TrackResult`, :class:`VelocityResult` and :class:`BatchResult` the
-  typed results.
+* :class:`SolveStatus`, :class:`EngineStop`, :class:`StopCause`,
+  :class:`BranchPath` and :class:`VelocityStatus`: enums of the outcomes;
+  :class:`SolveResult`, :class:`TrackResult`, :class:`BranchResult`,
+  :class:`VelocityResult` and :class:`BatchResult` the typed results.
 * Thread safety: an engine owns one Pinocchio data; a mutex serialises its
   calls, which release the GIL.
 
@@ -35,6 +35,9 @@ try:
     from ._engine import (
         BatchResult,
         BatchSolution,
+        BranchBatch,
+        BranchPath,
+        BranchResult,
         Engine,
         LoopJacobian,
         Placements,
@@ -126,6 +129,9 @@ __all__ = [
     "ENGINES_PER_LOOP",
     "BatchResult",
     "BatchSolution",
+    "BranchBatch",
+    "BranchPath",
+    "BranchResult",
     "Engine",
     "EngineStop",
     "LoopJacobian",

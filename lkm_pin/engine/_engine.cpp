@@ -100,6 +100,18 @@ struct Settings {
   // Capsule distances within this times L of the smallest are a tie, decided by
   // the pair order (links (i, j) ascending), the same on every machine.
   double tie_tolerance = 1e-12;
+  // The branch solve (branch.hpp): Newton's answer is taken without tracking
+  // only for lines of active angles up to branch_reach long (largest joint
+  // change [rad]) whose answer keeps the sign of det J_p and lies within
+  // branch_residual [rad] of the third-order estimate from home (the trapezoid
+  // estimate, within branch_residual_guess, from any other guess); otherwise
+  // the line is tracked in rows continuation_step [rad] apart. Lines longer
+  // than max_line [rad] are not tracked.
+  double branch_reach = 1.0;
+  double branch_residual = 0.1;
+  double branch_residual_guess = 0.2;
+  double continuation_step = 0.05;
+  double max_line = 100.0;
 };
 
 // Why a solve ended (singular: converged, but J_p is singular there; only
@@ -201,14 +213,6 @@ double sigma_ratio(const Mat6& m) {
   Eigen::JacobiSVD<Mat6> svd(m);
   const Vec6 s = svd.singularValues();
   return s[0] > 0.0 ? s[5] / s[0] : 0.0;
-}
-
-// Certified lower bound on sigma_min / sigma_max: 1 / (|m|_F |m^-1|_F), since
-// |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is singular.
-double sigma_ratio_bound(const Mat6& m) {
-  Eigen::FullPivLU<Mat6> lu(m);
-  if (!lu.isInvertible()) return 0.0;
-  return 1.0 / (m.norm() * lu.inverse().norm());
 }
 
 // The angle in (-pi, pi] of the same pose, with sin and cos's exact argument
@@ -657,6 +661,9 @@ class Engine {
     derivative();
     Eigen::FullPivLU<Mat6> lu(columns6(de_, passive_));
     if (lu.isInvertible()) tangent_ = -lu.solve(columns(de_, active_));
+    const double det = lu.determinant();
+    home_det_sign_ = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+    home_sigma_ = sigma_ratio(paper_passive(columns6(jc_, passive_)));
   }
 
   int n() const { return int(joint_ids_.size()); }
@@ -1131,8 +1138,28 @@ class Engine {
                            : (stagnated ? SolveStatus::stagnated : SolveStatus::budget);
     // Within the tolerance of closure Jlog6 is the identity: J_c alone gives sigma.
     r.passive_matrix = paper_passive(columns6(constraint_jacobian(), passive_));
-    r.sigma_bound = sigma_ratio_bound(r.passive_matrix);
+    // A certified lower bound on sigma_min / sigma_max: 1 / (|m|_F |m^-1|_F),
+    // since |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is
+    // singular. The inverse and the sign of the determinant are kept for the
+    // branch test (branch.hpp).
+    Eigen::FullPivLU<Mat6> lu(r.passive_matrix);
+    if (lu.isInvertible()) {
+      inverse_ = lu.inverse();
+      r.sigma_bound = 1.0 / (r.passive_matrix.norm() * inverse_.norm());
+      const double det = lu.determinant();
+      det_sign_ = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+    } else {
+      r.sigma_bound = 0.0;
+      det_sign_ = 0.0;
+    }
     r.angles.swap(angles);
+  }
+
+  // d q_p / d q_a (Eq. 10) at the configuration finish() last saw, from the
+  // inverse it kept: -J_p^-1 J_a = -(W X J_p)^-1 (W X J_a).
+  Mat6x tangent_at_solution() const {
+    const Mat6x ja = columns(jc_, active_);
+    return -(inverse_ * (weights_.asDiagonal() * (weld_data_.oMc1.toActionMatrix() * ja)));
   }
 
   SolveResult solve_from(const VecX& a, VecX angles, int max_iterations) {
@@ -1256,6 +1283,9 @@ class Engine {
   Mat6x jc_, de_, loop_, tangent_;
   std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
   bool curvature_known_ = false;
+  double home_det_sign_ = 0.0, home_sigma_ = 0.0;  // sign of det J_p and sigma ratio at home
+  Mat6 inverse_ = Mat6::Zero();  // the last finish()'s inverse of the normalised J_p ...
+  double det_sign_ = 0.0;        // ... and the sign of its determinant
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
   std::mutex mutex_;
 };
@@ -1519,6 +1549,10 @@ std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engin
   return handle;
 }
 
+// ------------------------------------------------------------------ branch solve
+
+#include "branch.hpp"
+
 // ------------------------------------------------------------------ bindings
 
 std::shared_ptr<Engine> make_engine(const pinocchio::Model& model,
@@ -1557,7 +1591,8 @@ BOOST_PYTHON_MODULE(_engine) {
       FIELD(chord_contraction) FIELD(max_joint_step) FIELD(reach_safety) FIELD(remeasure_turn)
       FIELD(predicted_share) FIELD(clearance_margin) FIELD(max_halvings)
       FIELD(track_singular_tolerance) FIELD(near_singular) FIELD(correction_ratio)
-      FIELD(absolute_step) FIELD(tie_tolerance);
+      FIELD(absolute_step) FIELD(tie_tolerance) FIELD(branch_reach) FIELD(branch_residual)
+      FIELD(branch_residual_guess) FIELD(continuation_step) FIELD(max_line);
 
   bp::enum_<SolveStatus>("SolveStatus")
       .value("CONVERGED", SolveStatus::converged)
@@ -1643,6 +1678,8 @@ BOOST_PYTHON_MODULE(_engine) {
       .def_readonly("sigma", &TrackResult::sigma)
       .add_property("stopped", &TrackResult::stopped);
 
+  bind_branch();
+
   bp::class_<TrackerHandle, std::shared_ptr<TrackerHandle>, boost::noncopyable>("Tracker", bp::no_init)
       .def("run", &TrackerHandle::run, (bp::arg("path"), bp::arg("first"), bp::arg("last")),
            "Track rows first..last-1 of a (T, n - 6) path of active angles.")
@@ -1675,7 +1712,12 @@ BOOST_PYTHON_MODULE(_engine) {
       .def("clearance", &Engine::clearance)
       .def("distances", &Engine::distances)
       .def("placements", &Engine::placements)
-      .def("primitive_times", &Engine::primitive_times);
+      .def("primitive_times", &Engine::primitive_times)
+      .def("solve_branch", &engine_solve_branch,
+           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")))
+      .def("close_on_branch", &engine_close_on_branch)
+      .def("solve_branch_batch", &engine_solve_branch_batch,
+           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")));
 
   bp::def("tracker", &make_tracker, (bp::arg("engine"), bp::arg("start"), bp::arg("check_interference")),
           "A continuation from a closed configuration (see Tracker.run).");

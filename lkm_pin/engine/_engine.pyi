@@ -30,6 +30,11 @@ class Settings:
     correction_ratio: float
     absolute_step: float
     tie_tolerance: float
+    branch_reach: float
+    branch_residual: float
+    branch_residual_guess: float
+    continuation_step: float
+    max_line: float
     def __init__(self) -> None: ...
 
 class SolveStatus(int):
@@ -119,6 +124,34 @@ class TrackResult:
     sigma: float
     stopped: bool
 
+class BranchPath(int):
+    NEWTON: BranchPath
+    CONTINUATION: BranchPath
+    STOPPED: BranchPath
+    NOT_CLOSED: BranchPath
+    TOO_LONG: BranchPath
+
+class BranchResult:
+    path: BranchPath
+    solve: SolveResult
+    track: TrackResult
+    tracked: bool
+    start: NDArray[np.float64]
+    line: float
+    fraction: float
+    fast_tried: bool
+    fast_iterations: int
+    residual: float
+    det_same: bool
+    ok: bool
+
+class BranchBatch:
+    configurations: NDArray[np.float64]
+    path: NDArray[np.int32]
+    ok: NDArray[np.int32]
+    first_failure: int
+    failure: BranchResult
+
 class Tracker:
     start_sigma: float
     start_clearance: Clearance
@@ -161,6 +194,21 @@ class Engine:
     def close(self, actives: NDArray[np.float64]) -> NDArray[np.float64] | None: ...
     def solve_batch(self, A: NDArray[np.float64], max_iterations: int) -> BatchSolution: ...
     def regular(self, result: SolveResult) -> bool: ...
+    def solve_branch(
+        self,
+        actives: NDArray[np.float64],
+        guess: NDArray[np.float64] | None,
+        check_interference: bool,
+    ) -> BranchResult: ...
+    def close_on_branch(
+        self, actives: NDArray[np.float64]
+    ) -> NDArray[np.float64] | BranchResult: ...
+    def solve_branch_batch(
+        self,
+        actives: NDArray[np.float64],
+        guess: NDArray[np.float64] | None,
+        check_interference: bool,
+    ) -> BranchBatch: ...
     def clearance(self, angles: NDArray[np.float64]) -> Clearance: ...
     def distances(self, angles: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def placements(self, angles: NDArray[np.float64]) -> Placements: ...

@@ -1,0 +1,302 @@
+// The branch solve of lkm-pin: the closed configuration on the branch through
+// a closed start (home unless a guess is given), included by _engine.cpp after
+// the Engine and the Tracker, inside namespace lkm.
+//
+// The branch of a start q0 at active angles a is the configuration that
+// tracking the straight line of active angles from those of q0 to a reaches
+// (the angles as given, not wrapped: a line from 0 to 4 rad is that line).
+// The fast path is the Newton solve (from home: Engine::solve_from_home, the
+// solve of Engine::close; from another start: Newton from its first-order
+// prediction). Its answer is taken only when
+//   - the line is at most branch_reach long (largest active change),
+//   - the answer is closed, regular and within the limits,
+//   - det J_p has the sign it has at the start (tracking never changes it:
+//     the tracker stops before a sign change), and
+//   - the answer's passive angles lie within branch_residual of the
+//     third-order estimate of the branch's end from its derivatives at both
+//     ends, q_p(1) ~ q_p(0) + 2/3 T0 d + 1/6 d' C d + 1/3 T1 d (T0, T1 the
+//     tangents of Eq. 10 at the start and at the answer, C the home
+//     curvature the prediction uses, d the active change), angle by angle
+//     after wrapping; from a start other than home the trapezoid estimate
+//     q_p(0) + (T0 + T1) d / 2, within branch_residual_guess.
+// Otherwise the line is tracked (the Tracker, rows continuation_step apart)
+// and the configuration reached is polished by Newton at exactly a. An answer
+// taken from the fast path whose passive angles are whole turns away from the
+// estimate is moved by those turns, so that it is the configuration tracking
+// reaches, not only its pose.
+
+enum class BranchPath { newton = 0, continuation = 1, stopped = 2, not_closed = 3, too_long = 4 };
+
+struct BranchResult {
+  BranchPath path = BranchPath::stopped;
+  // The answer's Newton solve (fast path or polish); for not_closed the failed
+  // closing of the guess at its own active angles.
+  SolveResult solve;
+  TrackResult track;        // the continuation's outcome (its rows are not kept)
+  bool tracked = false;     // whether the line was tracked
+  VecX start;               // the closed configuration the line starts from
+  double line = 0.0;        // the line's length: the largest active change [rad]
+  double fraction = 0.0;    // the share of the line reached
+  bool fast_tried = false;  // whether the fast path ran
+  int fast_iterations = 0;  // ... its Newton iterations
+  double residual = std::numeric_limits<double>::quiet_NaN();  // ... its distance from the estimate
+  bool det_same = false;    // ... whether its det J_p had the start's sign
+  bool ok() const { return path == BranchPath::newton || path == BranchPath::continuation; }
+};
+
+struct BranchBatch {
+  RowMatX configurations;  // NaN rows where no closed configuration on the branch
+  Eigen::VectorXi path;    // BranchPath of each row
+  Eigen::VectorXi ok;      // 1 where the row has a closed, regular answer within the limits
+  int first_failure = -1;  // the first row without one, and its result
+  BranchResult failure;
+};
+
+inline double sign_of(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
+
+inline bool within_limits(const Engine& e, const VecX& q) {
+  for (int i = 0; i < e.n(); ++i)
+    if (q[i] < e.low_[i] || q[i] > e.high_[i]) return false;
+  return true;
+}
+
+// A stop before the first step (fraction 0).
+inline void stop_at_start(BranchResult& b, StopReason reason, StopCause cause, double value, double sigma) {
+  b.path = BranchPath::stopped;
+  b.track.reason = reason;
+  b.track.cause = cause;
+  b.track.value = value;
+  b.track.sigma = sigma;
+  b.track.last_configuration = b.start;
+}
+
+// The closed configuration for actives a on the branch through guess (home if null).
+inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bool interference) {
+  const Settings& s = e.settings();
+  const int n = e.n(), na = n - 6;
+  BranchResult b;
+  b.start = VecX::Zero(n);
+  const bool home = guess == nullptr;
+  if (!home) {
+    // A guess that is not closed is closed first, by Newton at its own active angles.
+    b.start = *guess;
+    e.evaluate(b.start);
+    if (!e.converged()) {
+      VecX own(na);
+      for (int k = 0; k < na; ++k) own[k] = b.start[e.active_[k]];
+      SolveResult r = e.solve_from(own, b.start, s.max_iterations);
+      if (!r.converged()) {
+        b.path = BranchPath::not_closed;
+        b.solve = r;
+        return b;
+      }
+      b.start = r.angles;
+    }
+  }
+  VecX a0(na);
+  for (int k = 0; k < na; ++k) a0[k] = b.start[e.active_[k]];
+  const VecX d = a - a0;
+  b.line = d.cwiseAbs().maxCoeff();
+  if (!(b.line <= s.max_line)) {
+    b.path = BranchPath::too_long;
+    return b;
+  }
+  if (b.line == 0.0) {  // the start itself (the caller checks J_p and the limits there)
+    b.solve = e.solve_from(a, b.start, s.max_iterations);
+    b.path = BranchPath::newton;
+    b.fraction = 1.0;
+    return b;
+  }
+  // The start: within the limits and regular, its tangent and sign of det J_p.
+  for (int i = 0; i < n; ++i) {
+    if (b.start[i] < e.low_[i] || b.start[i] > e.high_[i]) {
+      b.track.joint = i, b.track.joint_value = b.start[i];
+      stop_at_start(b, StopReason::joint_limit, StopCause::limit, 0.0, 0.0);
+      return b;
+    }
+  }
+  Mat6x T0;
+  double det0, sigma0;
+  if (home) {
+    T0 = e.tangent_, det0 = e.home_det_sign_, sigma0 = e.home_sigma_;
+  } else {
+    e.evaluate(b.start);
+    const Mat6x& J = e.constraint_jacobian();
+    const Mat6 jp = e.columns6(J, e.passive_);
+    Eigen::FullPivLU<Mat6> lu(jp);
+    det0 = sign_of(lu.determinant());
+    sigma0 = sigma_ratio(e.paper_passive(jp));
+    if (lu.isInvertible()) T0 = -lu.solve(e.columns(J, e.active_));
+  }
+  if (!(sigma0 >= s.track_singular_tolerance) || T0.cols() != na) {
+    stop_at_start(b, StopReason::singularity, StopCause::sigma, sigma0, sigma0);
+    return b;
+  }
+  if (!interference && b.line <= s.branch_reach) {
+    b.fast_tried = true;
+    SolveResult r;
+    if (home) {
+      r = e.solve_from_home(a, s.max_iterations);
+    } else {
+      VecX g = b.start;
+      const Vec6 predicted = T0 * d;
+      for (int k = 0; k < 6; ++k) g[e.passive_[k]] += predicted[k];
+      r = e.solve_from(a, g, s.max_iterations);
+    }
+    b.fast_iterations = r.iterations;
+    if (r.converged() && e.regular(r) && within_limits(e, r.angles)) {
+      const Mat6x T1 = e.tangent_at_solution();  // before prediction() may touch the data
+      const Vec6 first = T0 * d;
+      Vec6 estimate;
+      if (home) {
+        estimate = (2.0 / 3.0) * first + (1.0 / 3.0) * (e.prediction(d) - first) + (1.0 / 3.0) * (T1 * d);
+      } else {
+        for (int k = 0; k < 6; ++k) estimate[k] = b.start[e.passive_[k]];
+        estimate += 0.5 * (first + T1 * d);
+      }
+      const double turn = 2.0 * M_PI;
+      double residual = 0.0;
+      Vec6 turns;
+      for (int k = 0; k < 6; ++k) {
+        const double off = r.angles[e.passive_[k]] - estimate[k], w = wrap(off);
+        residual = std::max(residual, std::abs(w));
+        turns[k] = std::round((off - w) / turn);
+      }
+      b.residual = residual;
+      b.det_same = e.det_sign_ == det0;
+      if (b.det_same && residual <= (home ? s.branch_residual : s.branch_residual_guess)) {
+        bool accepted = true;
+        if (!turns.isZero()) {  // whole turns from the branch's angles: move by them
+          for (int k = 0; k < 6; ++k) r.angles[e.passive_[k]] -= turn * turns[k];
+          e.evaluate(r.angles);
+          r.error_norm = e.raw_, r.normalised_error = e.merit_;
+          accepted = e.converged() && within_limits(e, r.angles);
+        }
+        if (accepted) {
+          b.solve = r;
+          b.path = BranchPath::newton;
+          b.fraction = 1.0;
+          return b;
+        }
+      }
+    }
+  }
+  // Continuation along the line, then Newton at exactly a.
+  const int rows = std::max(2, int(std::ceil(b.line / s.continuation_step)) + 1);
+  RowMatX path(rows, na);
+  for (int t = 0; t < rows; ++t) path.row(t) = (a0 + (double(t) / double(rows - 1)) * d).transpose();
+  path.row(rows - 1) = a.transpose();
+  Tracker tracker(e, b.start, interference);
+  if (interference && tracker.clearance.distance <= 0.0) {
+    b.track.clearance = tracker.clearance;
+    stop_at_start(b, StopReason::interference, StopCause::clearance, tracker.clearance.distance,
+                  tracker.sigma);
+    return b;
+  }
+  b.tracked = true;
+  b.track = tracker.run(path, 1, rows);
+  b.track.configurations.resize(0, n);
+  if (b.track.stopped()) {
+    const VecX& last = b.track.last_configuration;
+    double along = 0.0;
+    for (int k = 0; k < na; ++k) along += (last[e.active_[k]] - a0[k]) * d[k];
+    b.fraction = along / d.squaredNorm();
+    b.path = BranchPath::stopped;
+    return b;
+  }
+  b.fraction = 1.0;
+  b.solve = e.solve_from(a, tracker.angles, s.max_iterations);
+  b.path = BranchPath::continuation;
+  return b;
+}
+
+inline bool answered(const Engine& e, const BranchResult& b) {
+  return b.ok() && b.solve.converged() && e.regular(b.solve) && within_limits(e, b.solve.angles);
+}
+
+// ------------------------------------------------------------------ Python API
+
+BranchResult engine_solve_branch(Engine& e, const VecX& actives, const bp::object& guess,
+                                 bool interference) {
+  const VecX a = e.check_active(actives);
+  const bool home = guess.is_none();
+  VecX start;
+  if (!home) start = e.check(bp::extract<VecX>(guess)());
+  Engine::Lock lock(e);
+  return branch_solve(e, a, home ? nullptr : &start, interference);
+}
+
+// The answer from home without interference checks, or the result saying why not.
+bp::object engine_close_on_branch(Engine& e, const VecX& actives) {
+  const VecX a = e.check_active(actives);
+  BranchResult b;
+  {
+    Engine::Lock lock(e);
+    b = branch_solve(e, a, nullptr, false);
+  }
+  if (answered(e, b)) return bp::object(b.solve.angles);
+  return bp::object(b);
+}
+
+BranchBatch engine_solve_branch_batch(Engine& e, const RowMatX& A, const bp::object& guess,
+                                      bool interference) {
+  if (A.cols() != e.n() - 6 || !A.allFinite())
+    throw std::invalid_argument("(k, n - 6) finite actives needed");
+  const bool home = guess.is_none();
+  VecX start;
+  if (!home) start = e.check(bp::extract<VecX>(guess)());
+  const Eigen::Index k = A.rows();
+  BranchBatch out;
+  out.configurations.resize(k, e.n());
+  out.path.resize(k);
+  out.ok.resize(k);
+  Engine::Lock lock(e);
+  for (Eigen::Index t = 0; t < k; ++t) {
+    BranchResult b = branch_solve(e, A.row(t).transpose(), home ? nullptr : &start, interference);
+    const bool ok = answered(e, b);
+    out.path[t] = int(b.path);
+    out.ok[t] = ok ? 1 : 0;
+    if (ok) {
+      out.configurations.row(t) = b.solve.angles.transpose();
+    } else {
+      out.configurations.row(t).setConstant(std::numeric_limits<double>::quiet_NaN());
+      if (out.first_failure < 0) out.first_failure = int(t), out.failure = b;
+    }
+  }
+  return out;
+}
+
+#define BRANCH_GETTER(cls, name) \
+  .add_property(#name, bp::make_getter(&cls::name, bp::return_value_policy<bp::return_by_value>()))
+
+void bind_branch() {
+  bp::enum_<BranchPath>("BranchPath")
+      .value("NEWTON", BranchPath::newton)
+      .value("CONTINUATION", BranchPath::continuation)
+      .value("STOPPED", BranchPath::stopped)
+      .value("NOT_CLOSED", BranchPath::not_closed)
+      .value("TOO_LONG", BranchPath::too_long);
+
+  bp::class_<BranchResult>("BranchResult", bp::no_init)
+      .def_readonly("path", &BranchResult::path)
+      BRANCH_GETTER(BranchResult, solve)
+      BRANCH_GETTER(BranchResult, track)
+      .def_readonly("tracked", &BranchResult::tracked)
+      BRANCH_GETTER(BranchResult, start)
+      .def_readonly("line", &BranchResult::line)
+      .def_readonly("fraction", &BranchResult::fraction)
+      .def_readonly("fast_tried", &BranchResult::fast_tried)
+      .def_readonly("fast_iterations", &BranchResult::fast_iterations)
+      .def_readonly("residual", &BranchResult::residual)
+      .def_readonly("det_same", &BranchResult::det_same)
+      .add_property("ok", &BranchResult::ok);
+
+  bp::class_<BranchBatch>("BranchBatch", bp::no_init)
+      BRANCH_GETTER(BranchBatch, configurations)
+      BRANCH_GETTER(BranchBatch, path)
+      BRANCH_GETTER(BranchBatch, ok)
+      .def_readonly("first_failure", &BranchBatch::first_failure)
+      BRANCH_GETTER(BranchBatch, failure);
+}
+
+#undef BRANCH_GETTER
