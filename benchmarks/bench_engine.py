@@ -10,8 +10,12 @@ all figures again, interleaved, and the table gives the median and the range
 of the ratios over the rounds.
 
 * ``solve_closure`` from home for seeded random actives within +-0.2 rad
-  (those that close from home), per solve; ``scipy.optimize.least_squares``
-  on the same residual from the same start (2-point Jacobian, tolerances 1e-14);
+  (those Newton closes from home), per solve: the default branch solve and
+  ``branch="any"`` (Newton alone); ``scipy.optimize.least_squares`` on the
+  same residual from the same start (2-point Jacobian, tolerances 1e-14);
+* the branch solve within +-0.5 rad, the inputs answered by Newton and those
+  answered by continuation apart, and the share of inputs Newton answers
+  (``solve_branch(...).method``) within +-0.2 and +-0.5 rad;
 * ``joint_rates``, ``passive_rates``, ``end_effector_twist`` and
   ``loop_jacobian`` at a closed configuration;
 * the batched forms at k = 1000: (k, 6) actives to (k, 12) configurations,
@@ -103,7 +107,7 @@ def main() -> None:
     inputs = []
     for a in rng.uniform(-0.2, 0.2, (args.samples, 6)):
         try:
-            robot.solve_closure(a)
+            robot.solve_closure(a, branch="any")
             inputs.append(a)
         except lkm_pin.ClosureError:
             pass
@@ -122,6 +126,19 @@ def main() -> None:
         scipy_solve = scipy_solver(robot)
     except ImportError:
         scipy_solve = None
+    shares = {}
+    by_method: dict[str, list[np.ndarray]] = {"newton": [], "continuation": []}
+    for spread in (0.2, 0.5):
+        answered = 0
+        for a in np.random.default_rng(1).uniform(-spread, spread, (1000, 6)):
+            try:
+                result = lkm_pin.analysis.closure.solve_branch(robot.loop, robot.actuation, a)
+            except lkm_pin.ClosureError:
+                continue
+            answered += result.method == "newton"
+            if spread == 0.5:
+                by_method[result.method].append(a)
+        shares[spread] = answered / 1000
 
     rows: dict[str, list[float]] = {}
     times: dict[str, list[float]] = {}
@@ -137,6 +154,15 @@ def main() -> None:
             median_time(lambda a=a: robot.solve_closure(a), 15) for a in compared
         )
         record(f"solve_closure from home, +-0.2 rad ({iterations:.1f} iterations)", solve, u)
+        any_branch = statistics.median(
+            median_time(lambda a=a: robot.solve_closure(a, branch="any"), 15) for a in compared
+        )
+        record("solve_closure branch='any' (Newton alone), same inputs", any_branch, u)
+        for method, chosen in by_method.items():
+            t = statistics.median(
+                median_time(lambda a=a: robot.solve_closure(a), 3) for a in chosen[:30]
+            )
+            record(f"solve_closure +-0.5 rad, answered by {method}", t, u)
         if scipy_solve is not None:
             t = statistics.median(median_time(lambda a=a: scipy_solve(a), 1) for a in compared[:20])
             record("scipy least_squares, same residual and start", t, u)
@@ -173,6 +199,10 @@ def main() -> None:
     print(
         f"trefoil a, b, c = 150, 100, 50, active ABCJKL; {len(inputs)} of {args.samples} random "
         f"actives within +-0.2 rad close from home; {args.rounds} rounds"
+    )
+    print(
+        f"the branch solve's Newton answers {shares[0.2]:.1%} of 1000 inputs within +-0.2 rad "
+        f"and {shares[0.5]:.1%} within +-0.5 rad without continuation"
     )
     print(f"{'':<62}{'median':>12}{'ratio to the unit (range)':>32}")
     for name, ratios in rows.items():

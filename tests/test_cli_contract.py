@@ -50,6 +50,7 @@ GARBAGE = {
     "--format": ["xml"],
     "--q": ["x", "1", "nan"],
     "--guess": ["x", "1", "nan"],
+    "--branch": ["x", "", "home"],
     "--twist": ["x", "1", "nan"],
     "--host": ["256.1.1.1", "nope.invalid"],
     "-o": ["/nonexistent/x", "/tmp"],

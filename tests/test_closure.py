@@ -69,10 +69,10 @@ def test_home_is_a_fixed_point(paper_robot):
 
 
 def test_unreachable_input_raises_closure_error(paper_robot):
-    """Active angles with no closed configuration raise ClosureError with its numbers."""
+    """Where Newton (branch="any") finds no closed configuration: ClosureError with its numbers."""
     a = np.full(6, np.pi / 2)
     with pytest.raises(ClosureError) as info:
-        paper_robot.solve_closure(a)
+        paper_robot.solve_closure(a, branch="any")
     error = info.value
     assert error.iterations > 0 and error.error_norm > 1.0
     assert np.isfinite(error.smallest_singular_value)

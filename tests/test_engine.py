@@ -95,10 +95,14 @@ def test_track_agrees_with_the_reference_tracker(robot, oracle):
 
 @pytest.mark.parametrize("turns", [1, -3, 1000, 10**6])
 def test_wrapped_active_angles_give_the_same_pose(robot, oracle, turns):
-    """Actives moved by whole turns close to the same pose (error checked on the result)."""
+    """Newton from home: actives moved by whole turns close to the same pose (error checked).
+
+    The default branch solve tracks the line to the angles as given instead
+    (tests/test_branch_solve.py).
+    """
     active = np.array([0.1, 0.0, -0.1, 0.05, 0.0, 0.1])
-    base = robot.solve_closure(active)
-    q = robot.solve_closure(active + 2 * math.pi * turns)
+    base = robot.solve_closure(active, branch="any")
+    q = robot.solve_closure(active + 2 * math.pi * turns, branch="any")
     assert oracle.normalised(oracle.residual(q)) < 1e-10
     assert np.allclose(q[robot.active_columns], active + 2 * math.pi * turns, rtol=0, atol=0)
     moved = closure.wrap_angles(q[robot.passive_columns] - base[robot.passive_columns])

@@ -110,11 +110,19 @@ def test_interference_check_can_be_turned_off(paper_robot):
 
 
 def test_solve_reports_a_solution_outside_the_limits(paper_knot):
-    """A closed configuration outside the limits is a ClosureError carrying it, not a result."""
+    """A closed configuration outside the limits is a ClosureError carrying it, not a result.
+
+    Newton's nearest solution (branch="any") is reported with the violation; the
+    branch solve stops where the line of actives makes D reach its limit.
+    """
     robot = lkm_pin.KnotManipulator(paper_knot, joint_limits={"D": (-0.05, 0.05)})
     a = [0.1, 0.0, -0.1, 0.05, 0.0, 0.1]  # closes with D = 0.1296 (test_closure)
-    with pytest.raises(ClosureError, match=r"violates joint limits: D=0.129") as info:
+    with pytest.raises(lkm_pin.BranchError, match=r"joint D would leave \[-0.05, 0.05\]") as stop:
         robot.solve_closure(a)
+    assert stop.value.stop is StopReason.JOINT_LIMIT and 0.2 < stop.value.fraction < 0.8
+    assert stop.value.configuration[3] == pytest.approx(0.05, abs=1e-4)
+    with pytest.raises(ClosureError, match=r"violates joint limits: D=0.129") as info:
+        robot.solve_closure(a, branch="any")
     assert info.value.configuration[3] == pytest.approx(0.12955575, abs=1e-6)
     unlimited = lkm_pin.KnotManipulator(paper_knot)
     np.testing.assert_allclose(info.value.configuration, unlimited.solve_closure(a), atol=1e-9)

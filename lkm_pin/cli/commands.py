@@ -9,7 +9,8 @@ Subcommands:
 * ``lkm rates R1 ... R6``: passive rates and end-effector twist for given active rates.
 * ``lkm urdf``: write the URDF of a trefoil manipulator.
 * ``lkm info``: mobility, loop Jacobian and admissible active sets at home.
-* ``lkm solve A1 ... A6``: close the loop (``--modes``: all assembly modes found).
+* ``lkm solve A1 ... A6``: close the loop on the branch of home or ``--guess``
+  (``--branch any``: Newton's nearest solution; ``--modes``: all assembly modes found).
 * ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
 * ``lkm singular``: singular values, determinant and condition of J_p.
 * ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
@@ -33,9 +34,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import __version__
-from ..analysis.closure import assembly_modes, solve
+from ..analysis.closure import assembly_modes, solve, solve_branch
 from ..analysis.workspace import plot as plot_workspace
-from ..errors import InputError, Interrupted, TrackingError
+from ..errors import BranchError, InputError, Interrupted, TrackingError
 from ..files import check_suffix, check_writable, write_text
 from ..inputs import is_decimal
 from ..knots import trefoil
@@ -246,12 +247,30 @@ def cmd_solve(args: argparse.Namespace) -> int:
                 f"sigma_min/sigma_max of J_p {mode.smallest_singular_value:.4g}"
             )
         return 0
-    result = solve(robot.loop, robot.actuation, args.angles, args.guess)
+    start = "home" if args.guess is None else "the guess"
+    if args.branch == "any":
+        result = solve(robot.loop, robot.actuation, args.angles, args.guess)
+        how = f"found by Newton from {start} (the nearest solution, on any branch)"
+    else:
+        try:
+            result = solve_branch(robot.loop, robot.actuation, args.angles, args.guess)
+        except BranchError as exc:
+            if exc.stop is None:  # a line too long to track: a usage error
+                raise
+            print(f"lkm solve: {exc}", file=sys.stderr)
+            return EXIT_STOPPED
+        how = (
+            f"on the branch of {start}: Newton's answer, checked to be the one tracking reaches"
+            if result.method == "newton"
+            else f"on the branch of {start}: continuation was needed (Newton alone did not give "
+            "it), the straight line of active angles tracked, then polished by Newton"
+        )
     print(f"closed configuration (loop order, rad):\n  {_labelled(robot, result.q)}")
     print(
         f"closure error {result.error_norm:.2e} after {result.iterations} iterations; "
         f"sigma_min/sigma_max of J_p {result.smallest_singular_value:.4g}"
     )
+    print(how)
     return 0
 
 
@@ -670,6 +689,13 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         help="a full configuration (loop order) to start from",
+    )
+    solve_p.add_argument(
+        "--branch",
+        choices=("guess", "any"),
+        default="guess",
+        help="'guess': the configuration on the branch of --guess (default home), the one "
+        "tracking the line of active angles from it reaches; 'any': Newton's nearest solution",
     )
     solve_p.add_argument("--modes", action="store_true", help="search all assembly modes")
     solve_p.add_argument("--starts", type=int, default=256, help="starts of the mode search")

@@ -76,7 +76,7 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
   const int n = e.n(), na = n - 6;
   BranchResult b;
   b.start = VecX::Zero(n);
-  const bool home = guess == nullptr;
+  const bool home = guess == nullptr || (guess->array() == 0.0).all();  // home given as a guess too
   if (!home) {
     // A guess that is not closed is closed first, by Newton at its own active angles.
     b.start = *guess;
