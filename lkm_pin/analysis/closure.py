@@ -264,33 +264,40 @@ def solve_branch(
       ``Settings.branch_reach``), det J_p at the answer has the start's sign
       (tracking never changes it: the tracker stops before a sign change),
       and the answer's passive angles are within 0.1 rad
-      (``Settings.branch_residual``), each after wrapping, of the third-order
-      estimate of the branch's end from its derivatives at both ends,
-      q_p(0) + 2/3 T0 d + 1/6 d'C d + 1/3 T1 d (T0, T1 the tangents of
-      Eq. 10 at the start and at the answer, C the home curvature of the
-      prediction, d the change of the actives). From a start other than home
-      the estimate is the trapezoid q_p(0) + (T0 + T1) d / 2, within 0.2 rad
-      (``Settings.branch_residual_guess``). An answer whole turns away from
-      the estimate is moved by those turns. The test costs a few
-      matrix products on top of the solve (the inverse of J_p at the
+      (``Settings.branch_residual``), each after wrapping, of an estimate of
+      the branch's end from its derivatives at both ends: from home the
+      third-order q_p(0) + 2/3 T0 d + 1/6 d'C d + 1/3 T1 d (T0, T1 the
+      tangents of Eq. 10 at the start and at the answer, C the home
+      curvature of the prediction, d the change of the actives), from
+      another start the trapezoid q_p(0) + (T0 + T1) d / 2. An answer whole
+      turns away from the estimate is moved by those turns. The test costs a
+      few 6 x 6 products on top of the solve (the inverse of J_p at the
       answer is already at hand).
     * **Measured** on the paper's trefoil against independent tracking of
-      the same lines, over 20000 seeded inputs uniform within +-0.5 rad of
-      home and 20000 within +-1.0 rad (and 2000 within +-0.2 rad): no answer
-      taken by the test is on another branch. Of the Newton answers on
-      another branch, those keeping the sign of det J_p are at least
-      1.06 rad (+-0.5) and 0.41 rad (+-1.0) from the estimate, 10.6 and 4.1
-      times the 0.1 rad accepted; the trapezoid's nearest wrong answers
-      are 1.33 and 0.55 rad away, 6.7 and 2.7 times its 0.2 rad. The fast
-      path answers 96.8 % of the inputs within +-0.2 rad, 49 % within
-      +-0.5 rad and 7 % within +-1.0 rad.
+      the same lines (200 rows), over seeded inputs uniform within a box: no
+      answer the test took was on another branch (0 of 9869 taken among
+      20000 inputs within +-0.5 rad of home, 0 of 1399 among 20000 within
+      +-1.0 rad, 0 of 1940 among 2000 within +-0.2 rad; from the other
+      assembly mode at home 0 of 281 and 0 of 9 among 3000 within +-0.5 and
+      +-1.0 rad; from 3000 closed starts within +-0.3 rad, lines within
+      +-0.5 rad of them, 0 of 934). The margin: Newton answers on another
+      branch that keep the sign of det J_p are at least 1.06 rad (+-0.5) and
+      0.41 rad (+-1.0) from home's estimate, 10.6 and 4.1 times the 0.1 rad
+      accepted, and at least 0.53 and 0.34 rad (5.3 and 3.4 times) from the
+      trapezoid's from the other mode (0.68 rad, 6.8 times, from the moving
+      starts). Newton answers 97.0 % of the inputs within +-0.2 rad of home,
+      49 % within +-0.5 rad and 7 % within +-1.0 rad.
     * **Otherwise continuation**: the line is tracked (the engine's tracker,
       rows 0.05 rad apart, ``Settings.continuation_step``) and the end is
       polished by Newton at exactly ``active_angles``, with
-      ``method="continuation"``.
+      ``method="continuation"``. Its answers agreed with the 200-row
+      tracking everywhere above but in 1 of 20000 inputs within +-1.0 rad
+      (and 1 of 3000 from the other mode), lines that pass close to a fold,
+      where how finely the line is followed decides the branch.
     * **A guess that is not closed** (closure error above the solve's
       tolerance) is first closed by Newton at its own active angles; the
-      branch is the one through that closed configuration.
+      branch is the one through that closed configuration. Home given as
+      the guess (all zeros) is home.
     * **Interference** is not checked by default: the branch is a matter of
       kinematics, as for :func:`solve`, and the fast path sees only the two
       ends of the line. With ``check_interference=True`` the line is always
@@ -298,6 +305,14 @@ def solve_branch(
       honoured: along the tracked line, and at the fast path's answer (a
       branch that leaves the limits and comes back between the start and the
       answer is not seen by the fast path).
+
+    Args:
+        loop: The loop model.
+        actuation: The actuation.
+        active_angles: Angles of the active joints, ascending loop order [rad].
+        q_guess: A full loop-order configuration, the start of the branch
+            (default home).
+        check_interference: Track the line, stopping before two links touch.
 
     Raises:
         BranchError: (a :class:`ClosureError`) when tracking the line stops:

@@ -103,13 +103,12 @@ struct Settings {
   // The branch solve (branch.hpp): Newton's answer is taken without tracking
   // only for lines of active angles up to branch_reach long (largest joint
   // change [rad]) whose answer keeps the sign of det J_p and lies within
-  // branch_residual [rad] of the third-order estimate from home (the trapezoid
-  // estimate, within branch_residual_guess, from any other guess); otherwise
-  // the line is tracked in rows continuation_step [rad] apart. Lines longer
-  // than max_line [rad] are not tracked.
+  // branch_residual [rad] of the estimate of the branch's end (third order
+  // from home, the trapezoid from any other start); otherwise the line is
+  // tracked in rows continuation_step [rad] apart. Lines longer than
+  // max_line [rad] are not tracked.
   double branch_reach = 1.0;
   double branch_residual = 0.1;
-  double branch_residual_guess = 0.2;
   double continuation_step = 0.05;
   double max_line = 100.0;
 };
@@ -1155,11 +1154,13 @@ class Engine {
     r.angles.swap(angles);
   }
 
-  // d q_p / d q_a (Eq. 10) at the configuration finish() last saw, from the
-  // inverse it kept: -J_p^-1 J_a = -(W X J_p)^-1 (W X J_a).
-  Mat6x tangent_at_solution() const {
-    const Mat6x ja = columns(jc_, active_);
-    return -(inverse_ * (weights_.asDiagonal() * (weld_data_.oMc1.toActionMatrix() * ja)));
+  // (d q_p / d q_a) d (Eq. 10) at the configuration finish() last saw, from
+  // the inverse it kept: -J_p^-1 J_a d = -(W X J_p)^-1 (W X J_a d).
+  Vec6 tangent_at_solution(const VecX& d) const {
+    Vec6 v = Vec6::Zero();
+    for (std::size_t k = 0; k < active_.size(); ++k) v.noalias() += jc_.col(active_[k]) * d[k];
+    const Vec6 moved = weld_data_.oMc1.toActionMatrix() * v;
+    return -(inverse_ * weights_.cwiseProduct(moved));
   }
 
   SolveResult solve_from(const VecX& a, VecX angles, int max_iterations) {
@@ -1222,6 +1223,7 @@ class Engine {
         for (Eigen::Index k = 0; k < a.size(); ++k) wrapped[k] = wrap(a[k]);
         const Vec6 predicted = prediction(wrapped);
         for (int k = 0; k < 6; ++k) angles[passive_[k]] = predicted[k];
+        last_prediction_ = predicted;
       }
       total += newton(angles, max_iterations - total, false, stagnated);
       if (converged() || total >= max_iterations) break;
@@ -1286,6 +1288,7 @@ class Engine {
   double home_det_sign_ = 0.0, home_sigma_ = 0.0;  // sign of det J_p and sigma ratio at home
   Mat6 inverse_ = Mat6::Zero();  // the last finish()'s inverse of the normalised J_p ...
   double det_sign_ = 0.0;        // ... and the sign of its determinant
+  Vec6 last_prediction_ = Vec6::Zero();  // the last solve_from_home's predicted start
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
   std::mutex mutex_;
 };
@@ -1592,7 +1595,7 @@ BOOST_PYTHON_MODULE(_engine) {
       FIELD(predicted_share) FIELD(clearance_margin) FIELD(max_halvings)
       FIELD(track_singular_tolerance) FIELD(near_singular) FIELD(correction_ratio)
       FIELD(absolute_step) FIELD(tie_tolerance) FIELD(branch_reach) FIELD(branch_residual)
-      FIELD(branch_residual_guess) FIELD(continuation_step) FIELD(max_line);
+      FIELD(continuation_step) FIELD(max_line);
 
   bp::enum_<SolveStatus>("SolveStatus")
       .value("CONVERGED", SolveStatus::converged)

@@ -32,7 +32,6 @@ class Settings:
     tie_tolerance: float
     branch_reach: float
     branch_residual: float
-    branch_residual_guess: float
     continuation_step: float
     max_line: float
     def __init__(self) -> None: ...

@@ -18,7 +18,7 @@
 //     tangents of Eq. 10 at the start and at the answer, C the home
 //     curvature the prediction uses, d the active change), angle by angle
 //     after wrapping; from a start other than home the trapezoid estimate
-//     q_p(0) + (T0 + T1) d / 2, within branch_residual_guess.
+//     q_p(0) + (T0 + T1) d / 2.
 // Otherwise the line is tracked (the Tracker, rows continuation_step apart)
 // and the configuration reached is polished by Newton at exactly a. An answer
 // taken from the fast path whose passive angles are whole turns away from the
@@ -115,10 +115,11 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
       return b;
     }
   }
-  Mat6x T0;
+  Mat6x start_tangent;
+  const Mat6x& T0 = home ? e.tangent_ : start_tangent;
   double det0, sigma0;
   if (home) {
-    T0 = e.tangent_, det0 = e.home_det_sign_, sigma0 = e.home_sigma_;
+    det0 = e.home_det_sign_, sigma0 = e.home_sigma_;
   } else {
     e.evaluate(b.start);
     const Mat6x& J = e.constraint_jacobian();
@@ -126,7 +127,7 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
     Eigen::FullPivLU<Mat6> lu(jp);
     det0 = sign_of(lu.determinant());
     sigma0 = sigma_ratio(e.paper_passive(jp));
-    if (lu.isInvertible()) T0 = -lu.solve(e.columns(J, e.active_));
+    if (lu.isInvertible()) start_tangent = -lu.solve(e.columns(J, e.active_));
   }
   if (!(sigma0 >= s.track_singular_tolerance) || T0.cols() != na) {
     stop_at_start(b, StopReason::singularity, StopCause::sigma, sigma0, sigma0);
@@ -145,26 +146,30 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
     }
     b.fast_iterations = r.iterations;
     if (r.converged() && e.regular(r) && within_limits(e, r.angles)) {
-      const Mat6x T1 = e.tangent_at_solution();  // before prediction() may touch the data
+      const Vec6 last = e.tangent_at_solution(d);
       const Vec6 first = T0 * d;
       Vec6 estimate;
       if (home) {
-        estimate = (2.0 / 3.0) * first + (1.0 / 3.0) * (e.prediction(d) - first) + (1.0 / 3.0) * (T1 * d);
+        // The second-order prediction solve_from_home started from (of the actives
+        // wrapped, the same within rounding on a line of at most pi).
+        const Vec6 predicted = b.line <= M_PI ? e.last_prediction_ : e.prediction(d);
+        estimate = (2.0 / 3.0) * first + (1.0 / 3.0) * (predicted - first) + (1.0 / 3.0) * last;
       } else {
         for (int k = 0; k < 6; ++k) estimate[k] = b.start[e.passive_[k]];
-        estimate += 0.5 * (first + T1 * d);
+        estimate += 0.5 * (first + last);
       }
       const double turn = 2.0 * M_PI;
       double residual = 0.0;
       Vec6 turns;
       for (int k = 0; k < 6; ++k) {
-        const double off = r.angles[e.passive_[k]] - estimate[k], w = wrap(off);
+        const double off = r.angles[e.passive_[k]] - estimate[k];
+        const double w = std::abs(off) <= M_PI ? off : wrap(off);
         residual = std::max(residual, std::abs(w));
         turns[k] = std::round((off - w) / turn);
       }
       b.residual = residual;
       b.det_same = e.det_sign_ == det0;
-      if (b.det_same && residual <= (home ? s.branch_residual : s.branch_residual_guess)) {
+      if (b.det_same && residual <= s.branch_residual) {
         bool accepted = true;
         if (!turns.isZero()) {  // whole turns from the branch's angles: move by them
           for (int k = 0; k < 6; ++k) r.angles[e.passive_[k]] -= turn * turns[k];
@@ -173,7 +178,7 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
           accepted = e.converged() && within_limits(e, r.angles);
         }
         if (accepted) {
-          b.solve = r;
+          b.solve = std::move(r);
           b.path = BranchPath::newton;
           b.fraction = 1.0;
           return b;
