@@ -234,11 +234,10 @@ BranchResult engine_solve_branch(Engine& e, const VecX& actives, const bp::objec
 // The answer from home without interference checks, or the result saying why not.
 bp::object engine_close_on_branch(Engine& e, const VecX& actives) {
   const VecX a = e.check_active(actives);
-  BranchResult b;
-  {
+  const BranchResult b = [&] {
     Engine::Lock lock(e);
-    b = branch_solve(e, a, nullptr, false);
-  }
+    return branch_solve(e, a, nullptr, false);
+  }();
   if (answered(e, b)) return bp::object(b.solve.angles);
   return bp::object(b);
 }
