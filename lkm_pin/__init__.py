@@ -22,6 +22,7 @@ _EXPORTS = {
     "SingularityReport": ".analysis.singularity",
     "Mobility": ".analysis.velocity",
     "ActiveSetError": ".errors",
+    "BranchError": ".errors",
     "ClosureConditionError": ".errors",
     "ClosureError": ".errors",
     "InputError": ".errors",
@@ -43,6 +44,7 @@ _EXPORTS = {
 
 __all__ = [
     "ActiveSetError",
+    "BranchError",
     "ClosureConditionError",
     "ClosureError",
     "ClosureResult",
@@ -90,6 +92,7 @@ if TYPE_CHECKING:
     from .analysis.velocity import Mobility
     from .errors import (
         ActiveSetError,
+        BranchError,
         ClosureConditionError,
         ClosureError,
         InputError,

@@ -9,7 +9,8 @@ Subcommands:
 * ``lkm rates R1 ... R6``: passive rates and end-effector twist for given active rates.
 * ``lkm urdf``: write the URDF of a trefoil manipulator.
 * ``lkm info``: mobility, loop Jacobian and admissible active sets at home.
-* ``lkm solve A1 ... A6``: close the loop on the branch through home.
+* ``lkm solve A1 ... A6``: close the loop on the branch of home or ``--guess``
+  (``--branch any``: Newton's nearest solution; ``--modes``: as ``lkm modes``).
 * ``lkm modes A1 ... A6``: every assembly mode, certified complete.
 * ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
 * ``lkm singular``: singular values, determinant and condition of J_p.
@@ -34,10 +35,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .. import __version__
-from ..analysis.closure import solve
+from ..analysis.closure import solve, solve_branch
 from ..analysis.modes import METHOD, assembly_modes
 from ..analysis.workspace import plot as plot_workspace
-from ..errors import InputError, Interrupted, TrackingError
+from ..errors import BranchError, InputError, Interrupted, TrackingError
 from ..files import check_suffix, check_writable, write_text
 from ..inputs import is_decimal
 from ..knots import trefoil
@@ -236,12 +237,30 @@ def cmd_solve(args: argparse.Namespace) -> int:
     robot = _robot_from_args(args)
     if args.modes:
         return cmd_modes(args)
-    result = solve(robot.loop, robot.actuation, args.angles, args.guess)
+    start = "home" if args.guess is None else "the guess"
+    if args.branch == "any":
+        result = solve(robot.loop, robot.actuation, args.angles, args.guess)
+        how = f"found by Newton from {start} (the nearest solution, on any branch)"
+    else:
+        try:
+            result = solve_branch(robot.loop, robot.actuation, args.angles, args.guess)
+        except BranchError as exc:
+            if exc.stop is None:  # a line too long to track: a usage error
+                raise
+            print(f"lkm solve: {exc}", file=sys.stderr)
+            return EXIT_STOPPED
+        how = (
+            f"on the branch of {start}: Newton's answer, checked to be the one tracking reaches"
+            if result.method == "newton"
+            else f"on the branch of {start}: continuation was needed (Newton alone did not give "
+            "it), the straight line of active angles tracked, then polished by Newton"
+        )
     print(f"closed configuration (loop order, rad):\n  {_labelled(robot, result.q)}")
     print(
         f"closure error {result.error_norm:.2e} after {result.iterations} iterations; "
         f"sigma_min/sigma_max of J_p {result.smallest_singular_value:.4g}"
     )
+    print(how)
     return 0
 
 
@@ -713,6 +732,13 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         help="a full configuration (loop order) to start from",
+    )
+    solve_p.add_argument(
+        "--branch",
+        choices=("guess", "any"),
+        default="guess",
+        help="'guess': the configuration on the branch of --guess (default home), the one "
+        "tracking the line of active angles from it reaches; 'any': Newton's nearest solution",
     )
     solve_p.add_argument("--modes", action="store_true", help="every assembly mode (as lkm modes)")
     _add_knot_options(solve_p)

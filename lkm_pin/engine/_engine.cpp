@@ -102,6 +102,17 @@ struct Settings {
   // Capsule distances within this times L of the smallest are a tie, decided by
   // the pair order (links (i, j) ascending), the same on every machine.
   double tie_tolerance = 1e-12;
+  // The branch solve (branch.hpp): Newton's answer is taken without tracking
+  // only for lines of active angles up to branch_reach long (largest joint
+  // change [rad]) whose answer keeps the sign of det J_p and lies within
+  // branch_residual [rad] of the estimate of the branch's end (third order
+  // from home, the trapezoid from any other start); otherwise the line is
+  // tracked in rows continuation_step [rad] apart. Lines longer than
+  // max_line [rad] are not tracked.
+  double branch_reach = 1.0;
+  double branch_residual = 0.1;
+  double continuation_step = 0.05;
+  double max_line = 100.0;
 };
 
 // Why a solve ended (singular: converged, but J_p is singular there; only
@@ -220,14 +231,6 @@ double sigma_ratio(const Mat6& m) {
   Eigen::JacobiSVD<Mat6> svd(m);
   const Vec6 s = svd.singularValues();
   return s[0] > 0.0 ? s[5] / s[0] : 0.0;
-}
-
-// Certified lower bound on sigma_min / sigma_max: 1 / (|m|_F |m^-1|_F), since
-// |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is singular.
-double sigma_ratio_bound(const Mat6& m) {
-  Eigen::FullPivLU<Mat6> lu(m);
-  if (!lu.isInvertible()) return 0.0;
-  return 1.0 / (m.norm() * lu.inverse().norm());
 }
 
 // A candidate mode may move this far [rad] when polished; modes closer than
@@ -687,6 +690,9 @@ class Engine {
     derivative();
     Eigen::FullPivLU<Mat6> lu(columns6(de_, passive_));
     if (lu.isInvertible()) tangent_ = -lu.solve(columns(de_, active_));
+    const double det = lu.determinant();
+    home_det_sign_ = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+    home_sigma_ = sigma_ratio(paper_passive(columns6(jc_, passive_)));
     eliminator_.reset(new modes::Eliminator(loop_jacobian_here(), scale_, passive_));
   }
 
@@ -1254,8 +1260,30 @@ class Engine {
                            : (stagnated ? SolveStatus::stagnated : SolveStatus::budget);
     // Within the tolerance of closure Jlog6 is the identity: J_c alone gives sigma.
     r.passive_matrix = paper_passive(columns6(constraint_jacobian(), passive_));
-    r.sigma_bound = sigma_ratio_bound(r.passive_matrix);
+    // A certified lower bound on sigma_min / sigma_max: 1 / (|m|_F |m^-1|_F),
+    // since |m|_2 <= |m|_F and 1 / sigma_min = |m^-1|_2 <= |m^-1|_F; 0 if m is
+    // singular. The inverse and the sign of the determinant are kept for the
+    // branch test (branch.hpp).
+    Eigen::FullPivLU<Mat6> lu(r.passive_matrix);
+    if (lu.isInvertible()) {
+      inverse_ = lu.inverse();
+      r.sigma_bound = 1.0 / (r.passive_matrix.norm() * inverse_.norm());
+      const double det = lu.determinant();
+      det_sign_ = det > 0 ? 1.0 : (det < 0 ? -1.0 : 0.0);
+    } else {
+      r.sigma_bound = 0.0;
+      det_sign_ = 0.0;
+    }
     r.angles.swap(angles);
+  }
+
+  // (d q_p / d q_a) d (Eq. 10) at the configuration finish() last saw, from
+  // the inverse it kept: -J_p^-1 J_a d = -(W X J_p)^-1 (W X J_a d).
+  Vec6 tangent_at_solution(const VecX& d) const {
+    Vec6 v = Vec6::Zero();
+    for (std::size_t k = 0; k < active_.size(); ++k) v.noalias() += jc_.col(active_[k]) * d[k];
+    const Vec6 moved = weld_data_.oMc1.toActionMatrix() * v;
+    return -(inverse_ * weights_.cwiseProduct(moved));
   }
 
   SolveResult solve_from(const VecX& a, VecX angles, int max_iterations) {
@@ -1318,6 +1346,7 @@ class Engine {
         for (Eigen::Index k = 0; k < a.size(); ++k) wrapped[k] = wrap(a[k]);
         const Vec6 predicted = prediction(wrapped);
         for (int k = 0; k < 6; ++k) angles[passive_[k]] = predicted[k];
+        last_prediction_ = predicted;
       }
       total += newton(angles, max_iterations - total, false, stagnated);
       if (converged() || total >= max_iterations) break;
@@ -1380,6 +1409,10 @@ class Engine {
   std::unique_ptr<modes::Eliminator> eliminator_;
   std::vector<Mat6x> curvature_;  // dT/da_k of the home tangent, one per active joint
   bool curvature_known_ = false;
+  double home_det_sign_ = 0.0, home_sigma_ = 0.0;  // sign of det J_p and sigma ratio at home
+  Mat6 inverse_ = Mat6::Zero();  // the last finish()'s inverse of the normalised J_p ...
+  double det_sign_ = 0.0;        // ... and the sign of its determinant
+  Vec6 last_prediction_ = Vec6::Zero();  // the last solve_from_home's predicted start
   Eigen::Matrix<double, 6, Eigen::Dynamic> pin_jc_, pin_jee_;
   std::mutex mutex_;
 };
@@ -1643,6 +1676,10 @@ std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engin
   return handle;
 }
 
+// ------------------------------------------------------------------ branch solve
+
+#include "branch.hpp"
+
 // ------------------------------------------------------------------ bindings
 
 std::shared_ptr<Engine> make_engine(const pinocchio::Model& model,
@@ -1681,7 +1718,8 @@ BOOST_PYTHON_MODULE(_engine) {
       FIELD(chord_contraction) FIELD(max_joint_step) FIELD(reach_safety) FIELD(remeasure_turn)
       FIELD(predicted_share) FIELD(clearance_margin) FIELD(max_halvings)
       FIELD(track_singular_tolerance) FIELD(near_singular) FIELD(correction_ratio)
-      FIELD(absolute_step) FIELD(tie_tolerance);
+      FIELD(absolute_step) FIELD(tie_tolerance) FIELD(branch_reach) FIELD(branch_residual)
+      FIELD(continuation_step) FIELD(max_line);
 
   bp::enum_<SolveStatus>("SolveStatus")
       .value("CONVERGED", SolveStatus::converged)
@@ -1781,6 +1819,8 @@ BOOST_PYTHON_MODULE(_engine) {
       .def_readonly("sigma", &TrackResult::sigma)
       .add_property("stopped", &TrackResult::stopped);
 
+  bind_branch();
+
   bp::class_<TrackerHandle, std::shared_ptr<TrackerHandle>, boost::noncopyable>("Tracker", bp::no_init)
       .def("run", &TrackerHandle::run, (bp::arg("path"), bp::arg("first"), bp::arg("last")),
            "Track rows first..last-1 of a (T, n - 6) path of active angles.")
@@ -1814,7 +1854,12 @@ BOOST_PYTHON_MODULE(_engine) {
       .def("distances", &Engine::distances)
       .def("placements", &Engine::placements)
       .def("primitive_times", &Engine::primitive_times)
-      .def("assembly_modes", &Engine::assembly_modes);
+      .def("assembly_modes", &Engine::assembly_modes)
+      .def("solve_branch", &engine_solve_branch,
+           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")))
+      .def("close_on_branch", &engine_close_on_branch)
+      .def("solve_branch_batch", &engine_solve_branch_batch,
+           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")));
 
   bp::def("tracker", &make_tracker, (bp::arg("engine"), bp::arg("start"), bp::arg("check_interference")),
           "A continuation from a closed configuration (see Tracker.run).");
