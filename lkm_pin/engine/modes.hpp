@@ -256,9 +256,8 @@ class Eliminator {
     // Regular pencil: M at a fixed x3 invertible.
     {
       const double x = 0.3819660112501051;
-      Eigen::JacobiSVD<Mat12> check(m[0] + x * m[1] + x * x * m[2]);
-      const auto& cs = check.singularValues();
-      if (!(cs[11] > kRank * cs[0])) {
+      const Eigen::PartialPivLU<Mat12> check(m[0] + x * m[1] + x * x * m[2]);
+      if (!(check.rcond() > kRank)) {
         out.problem = "the eliminated 12 x 12 system is singular for every t3";
         return out;
       }
@@ -347,8 +346,13 @@ class Eliminator {
       }
       const int cluster = int(end - start);
       start = end;
-      Eigen::JacobiSVD<Mat12> kernel(m[0] + x3 * m[1] + x3 * x3 * m[2], Eigen::ComputeFullV);
-      const auto& ks = kernel.singularValues();
+      // The singular values and right singular vectors of M(x3), from the
+      // symmetric eigenproblem of M^T M (ascending; five times cheaper than a
+      // Jacobi SVD at this size, and accurate enough for a start that Newton polishes).
+      const Mat12 mx = m[0] + x3 * m[1] + x3 * x3 * m[2];
+      const Eigen::SelfAdjointEigenSolver<Mat12> kernel(mx.transpose() * mx);
+      Eigen::Matrix<double, 12, 1> ks;
+      for (int k = 0; k < 12; ++k) ks[k] = std::sqrt(std::max(kernel.eigenvalues()[11 - k], 0.0));
       // The kernel's dimension: the singular values at rounding level; at
       // least one (the eigenvalue is a root), at most the cluster's size.
       int dim = 1;
@@ -358,7 +362,7 @@ class Eliminator {
         return out;
       }
       out.merged += cluster - dim;  // a double root: one solution counted twice
-      const Eigen::Matrix<double, 12, Eigen::Dynamic> basis = kernel.matrixV().rightCols(dim);
+      const Eigen::Matrix<double, 12, Eigen::Dynamic> basis = kernel.eigenvectors().leftCols(dim);
       std::vector<Eigen::Matrix<double, 12, 1>> vectors;
       if (dim == 1) {
         vectors.push_back(basis.col(0));

@@ -340,7 +340,8 @@ def _view_basis() -> tuple[NDArray[np.float64], NDArray[np.float64]]:
 
 def _prisms(points: NDArray[np.float64], radius: float) -> tuple[NDArray, NDArray]:
     """Vertices and triangles of a square prism of half-width radius along each stick of a loop."""
-    vertices, faces = [], []
+    vertices: list[NDArray[np.float64]] = []
+    faces: list[tuple[int, int, int]] = []
     for i in range(len(points)):
         a, b = points[i], points[(i + 1) % len(points)]
         axis = (b - a) / np.linalg.norm(b - a)
