@@ -35,7 +35,7 @@ returned: each is a root of det M, and each real root was polished. A
 failed check is retried with another first joint of the chain and other
 offsets (up to 12 eliminations); if all fail, the result says which check
 failed (:attr:`ModeSet.problem`) and holds the modes of the first attempt
-that did polish, without the guarantee. This holds for any loop with six
+(possibly none), without the guarantee. This holds for any loop with six
 passive joints (any knot, any admissible actuation); the chains for which
 the checks cannot pass are degenerate ones: a passive chain that can move
 with the actives fixed (J_p singular everywhere), or eigenvalues that stay

@@ -269,11 +269,11 @@ def cmd_modes(args: argparse.Namespace) -> int:
     robot = _robot_from_args(args)
     modes = assembly_modes(robot.loop, robot.actuation, args.angles)
     count = "1 assembly mode" if len(modes) == 1 else f"{len(modes)} assembly modes"
-    print(f"{count} of {modes.complex_count} complex solutions of the passive chain")
     if modes.complete:
+        print(f"{count} of {modes.complex_count} complex solutions of the passive chain")
         print(f"complete: {METHOD}, every check passed")
     else:
-        print(f"NOT certified complete ({modes.problem}): these are the modes found")
+        print(f"{count} found; NOT certified complete, there may be others ({modes.problem})")
     if modes.merged:
         print(f"{modes.merged} real eigenvalues merged into modes already found (a double root)")
     for k, mode in enumerate(modes, start=1):
