@@ -16,6 +16,9 @@ __version__ = "0.1.0"
 #: Public name -> module that defines it.
 _EXPORTS = {
     "ClosureResult": ".analysis.closure",
+    "InverseDynamics": ".analysis.dynamics",
+    "MassProperties": ".analysis.dynamics",
+    "Simulation": ".analysis.dynamics",
     "Mode": ".analysis.modes",
     "ModeSet": ".analysis.modes",
     "PathModes": ".analysis.modes",
@@ -30,6 +33,7 @@ _EXPORTS = {
     "KnotGeometryError": ".errors",
     "LKMError": ".errors",
     "NotClosedError": ".errors",
+    "SimulationError": ".errors",
     "SingularActiveSetError": ".errors",
     "StopReason": ".errors",
     "TrackingError": ".errors",
@@ -50,15 +54,19 @@ __all__ = [
     "ClosureResult",
     "InputError",
     "Interrupted",
+    "InverseDynamics",
     "KnotGeometryError",
     "KnotManipulator",
     "LKMError",
     "LatticeKnot",
+    "MassProperties",
     "Mobility",
     "Mode",
     "ModeSet",
     "NotClosedError",
     "PathModes",
+    "Simulation",
+    "SimulationError",
     "SingularActiveSetError",
     "SingularityReport",
     "StopReason",
@@ -67,12 +75,19 @@ __all__ = [
     "URDFError",
     "ViewerError",
     "__version__",
+    "dynamics",
     "load_urdf",
     "trefoil",
 ]
 
 
+#: Public submodules, imported on first use as attributes.
+_SUBMODULES = frozenset(("dynamics",))
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
@@ -82,11 +97,13 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted([*globals(), *_EXPORTS])
+    return sorted([*globals(), *_EXPORTS, *_SUBMODULES])
 
 
 if TYPE_CHECKING:
+    from . import dynamics
     from .analysis.closure import ClosureResult
+    from .analysis.dynamics import InverseDynamics, MassProperties, Simulation
     from .analysis.modes import Mode, ModeSet, PathModes
     from .analysis.singularity import SingularityReport
     from .analysis.velocity import Mobility
@@ -100,6 +117,7 @@ if TYPE_CHECKING:
         KnotGeometryError,
         LKMError,
         NotClosedError,
+        SimulationError,
         SingularActiveSetError,
         StopReason,
         TrackingError,

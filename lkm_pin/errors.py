@@ -279,6 +279,40 @@ class TrackingError(LKMError):
         self.links = links
 
 
+class SimulationError(LKMError):
+    """A simulation stopped before its end, before a singularity, limit or interference.
+
+    Attributes:
+        reason: What stopped it, a :class:`StopReason`.
+        detail: The cause in words.
+        time: The simulated time of the last state accepted [s].
+        smallest_singular_value: sigma_min / sigma_max of the normalised J_p there
+            (nan if not measured).
+        simulation: The :class:`~lkm_pin.analysis.dynamics.Simulation` up to there.
+        links: For a stop at an interference, the two links that would touch.
+    """
+
+    def __init__(
+        self,
+        reason: StopReason,
+        detail: str,
+        time: float,
+        smallest_singular_value: float,
+        simulation: object,
+        links: tuple[str, str] | None = None,
+    ) -> None:
+        super().__init__(
+            f"simulation stopped at t = {time:.6g} s: {reason.value}: {detail} (the states "
+            "simulated so far are in .simulation)"
+        )
+        self.reason = reason
+        self.detail = detail
+        self.time = time
+        self.smallest_singular_value = smallest_singular_value
+        self.simulation = simulation
+        self.links = links
+
+
 class ViewerError(LKMError):
     """The Meshcat server or the browser could not be started or reached."""
 

@@ -22,8 +22,18 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from .analysis import closure, interference, kinematics, modes, singularity, velocity, workspace
+from .analysis import (
+    closure,
+    dynamics,
+    interference,
+    kinematics,
+    modes,
+    singularity,
+    velocity,
+    workspace,
+)
 from .analysis.closure import ClosureResult
+from .analysis.dynamics import InverseDynamics, MassProperties, Simulation, Torque
 from .analysis.interference import Clearance
 from .analysis.modes import ModeSet, PathModes
 from .analysis.singularity import SingularityReport
@@ -46,10 +56,14 @@ from .inputs import (
 )
 from .knots import LatticeKnot
 from .model import CLOSURE_TOLERANCE, Actuation, LoopModel, default_cut
+from .model.mass import DEFAULT_DENSITY, DEFAULT_LENGTH_UNIT, JointMassSpec, MassModel
+from .model.mjcf import build_mjcf
 from .screws import Twist
 
 #: Default stick radius as a fraction of the shortest stick.
 DEFAULT_RADIUS_FRACTION = 0.05
+
+_MASS_OPTIONS = frozenset(("length_unit", "density", "joint_masses", "payload", "payload_point"))
 
 
 class KnotManipulator:
@@ -73,7 +87,14 @@ class KnotManipulator:
         link_radius: Stick radius [length]; default 5 % of the shortest stick, or half
             the largest radius at which home is interference-free if that is smaller.
         joint_radius: Joint sphere radius [length]; default twice the stick radius.
-        density: Stick density for the inertias [mass/length^3].
+        length_unit: Metres per knot unit, for the dynamics (default 0.001: the
+            paper's trefoil measures 150 mm).
+        density: Stick density [kg/m^3] (default 2700, aluminium).
+        joint_masses: Point masses at the joints [kg] (actuators): one for every
+            joint, a mapping label -> kg, or one per joint in loop order.
+        payload: A point mass on the end-effector link [kg].
+        payload_point: Where it sits, fixed frame at home [length]; default the
+            midpoint of the end-effector link's stick.
 
     Attributes:
         loop: The :class:`~lkm_pin.model.LoopModel` (Pinocchio model, weld, capsules).
@@ -94,7 +115,11 @@ class KnotManipulator:
         joint_limits: LimitSpec = None,
         link_radius: float | None = None,
         joint_radius: float | None = None,
-        density: float = 1.0,
+        length_unit: float = DEFAULT_LENGTH_UNIT,
+        density: float = DEFAULT_DENSITY,
+        joint_masses: JointMassSpec = None,
+        payload: float = 0.0,
+        payload_point: ArrayLike | None = None,
     ) -> None:
         if not isinstance(knot, LatticeKnot):
             raise InputError("knot", knot, "a LatticeKnot (for example lkm_pin.trefoil())")
@@ -125,7 +150,14 @@ class KnotManipulator:
         check_positive("link_radius", radius)
         sphere = 2.0 * radius if joint_radius is None else joint_radius
         check_positive("joint_radius", sphere)
-        check_positive("density", density)
+        mass = MassModel.of(
+            knot.labels,
+            length_unit=length_unit,
+            density=density,
+            joint_masses=joint_masses,
+            payload=payload,
+            payload_point=payload_point,  # type: ignore[arg-type]
+        )
         limits = parse_limits(knot.labels, joint_limits)
         chosen = None if active is None else parse_active(knot.labels, active)
 
@@ -138,7 +170,7 @@ class KnotManipulator:
                 limits=limits,
                 link_radius=float(radius),
                 joint_radius=float(sphere),
-                density=float(density),
+                mass=mass,
                 active=chosen or nearest_joints(n, fixed),
             )
 
@@ -193,6 +225,31 @@ class KnotManipulator:
             raise InputError("path", path, "a file path (str or pathlib.Path)")
         return write_text(path, self.to_urdf(cut))
 
+    def to_mjcf(
+        self,
+        *,
+        timestep: float = 1e-3,
+        gravity: ArrayLike | None = None,
+        integrator: str = "RK4",
+    ) -> str:
+        """MJCF text of the closed loop in SI (the weld native, adjacent contacts excluded).
+
+        See :mod:`lkm_pin.model.mjcf`; MuJoCo and Pinocchio's MJCF parser read it.
+        """
+        return build_mjcf(
+            self.loop,
+            self.actuation.active,
+            timestep=timestep,
+            gravity=dynamics.check_gravity(gravity),
+            integrator=integrator,
+        )
+
+    def save_mjcf(self, path: str | Path, **options: object) -> Path:
+        """Write :meth:`to_mjcf` to a file (whole or not at all) and return its path."""
+        if not isinstance(path, (str, Path)):
+            raise InputError("path", path, "a file path (str or pathlib.Path)")
+        return write_text(path, self.to_mjcf(**options))  # type: ignore[arg-type]
+
     # ------------------------------------------------------------------ options
 
     def set_active(self, active: str | Sequence[JointSpec]) -> None:
@@ -203,7 +260,8 @@ class KnotManipulator:
         """The same knot with some options changed (the constructor's keyword arguments).
 
         Changing only ``active``, ``joint_limits``, ``link_radius``,
-        ``joint_radius`` or ``density`` reuses the loop model (no URDF is
+        ``joint_radius`` or the mass options (``length_unit``, ``density``,
+        ``joint_masses``, ``payload``, ``payload_point``) reuses the loop model (no URDF is
         emitted or parsed); ``fixed_link``, ``end_effector_link`` or ``cut``
         make a new one. None means what it means to the constructor:
         ``joint_limits=None`` removes every limit, and ``active``, ``link_radius``
@@ -217,12 +275,20 @@ class KnotManipulator:
             "joint_limits": self.joint_limits,
             "link_radius": self.link_radius,
             "joint_radius": self.joint_radius,
-            "density": self.loop.density,
+            "length_unit": self.loop.mass.length_unit,
+            "density": self.loop.mass.density,
+            "joint_masses": self.loop.mass.joint_masses,
+            "payload": self.loop.mass.payload,
+            "payload_point": self.loop.mass.payload_point,
         }
         unknown = set(options) - set(current)
         if unknown:
             raise InputError("options", sorted(unknown), f"some of {sorted(current)}")
-        defaults = {key for key, value in options.items() if value is None} - {"joint_limits"}
+        defaults = {key for key, value in options.items() if value is None} - {
+            "joint_limits",
+            "joint_masses",
+            "payload_point",
+        }
         if {"fixed_link", "end_effector_link", "cut"} & set(options) or defaults:
             current.update(options)
             return KnotManipulator(self.knot, **current)  # type: ignore[arg-type]
@@ -234,7 +300,12 @@ class KnotManipulator:
             ),
             link_radius=options.get("link_radius"),  # type: ignore[arg-type]
             joint_radius=options.get("joint_radius"),  # type: ignore[arg-type]
-            density=options.get("density"),  # type: ignore[arg-type]
+            mass=MassModel.of(
+                self.labels,
+                **{key: options.get(key, current[key]) for key in _MASS_OPTIONS},  # type: ignore[arg-type]
+            )
+            if _MASS_OPTIONS & set(options)
+            else None,
         )
         active = options.get("active")
         actuation = (
@@ -325,6 +396,15 @@ class KnotManipulator:
     def joint_radius(self) -> float:
         """Radius of the joint spheres [length]."""
         return self.loop.joint_radius
+
+    @property
+    def mass(self) -> MassModel:
+        """The mass model: length unit, stick density, joint masses, payload."""
+        return self.loop.mass
+
+    def mass_properties(self) -> MassProperties:
+        """Each link's mass [kg], the total and the centre of mass at home (SI)."""
+        return dynamics.mass_properties(self.loop)
 
     @property
     def joint_ids(self) -> tuple[int, ...]:
@@ -523,6 +603,60 @@ class KnotManipulator:
             executor,
             check_interference,
             progress,
+        )
+
+    # ------------------------------------------------------------------ dynamics
+
+    def gravity_torques(
+        self, q: ArrayLike | None = None, gravity: ArrayLike | None = None
+    ) -> NDArray[np.float64]:
+        """Active torques [N m] that hold closed q still (see :mod:`lkm_pin.analysis.dynamics`)."""
+        return dynamics.gravity_torques(self.loop, self.actuation, q, gravity)
+
+    def inverse_dynamics(
+        self,
+        q: ArrayLike,
+        dt: float | None = None,
+        *,
+        rates: ArrayLike | None = None,
+        accelerations: ArrayLike | None = None,
+        gravity: ArrayLike | None = None,
+    ) -> InverseDynamics:
+        """Active torques and weld wrench along a path (rows dt apart, or with rates)."""
+        return dynamics.inverse_dynamics(
+            self.loop,
+            self.actuation,
+            q,
+            dt,
+            rates=rates,
+            accelerations=accelerations,
+            gravity=gravity,
+        )
+
+    def simulate(
+        self,
+        q0: ArrayLike | None = None,
+        v0: ArrayLike | None = None,
+        torque: Torque = None,
+        duration: float = 1.0,
+        dt: float = 1e-3,
+        *,
+        gravity: ArrayLike | None = None,
+        check_interference: bool = True,
+        progress: Callable[[int, int], None] | None = None,
+    ) -> Simulation:
+        """Forward dynamics from a closed configuration (see :func:`lkm_pin.dynamics.simulate`)."""
+        return dynamics.simulate(
+            self.loop,
+            self.actuation,
+            q0,
+            v0,
+            torque,
+            duration,
+            dt,
+            gravity=gravity,
+            check_interference=check_interference,
+            progress=progress,
         )
 
     def __repr__(self) -> str:

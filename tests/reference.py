@@ -160,18 +160,21 @@ def stick_distances(robot, q: np.ndarray) -> dict[tuple[int, int], float]:
     return out
 
 
-def stick_inertias(knot: lkm_pin.LatticeKnot, radius: float, density: float) -> list[pin.Inertia]:
+def stick_inertias(
+    knot: lkm_pin.LatticeKnot, radius: float, density: float, length_unit: float = 1e-3
+) -> list[pin.Inertia]:
     """Each link's solid cylinder as a fixed-frame inertia at home (link k: vertex k-1 to k).
 
-    Mass rho pi r^2 l at the stick's midpoint; about it m r^2 / 2 along the stick
-    and m (3 r^2 + l^2) / 12 across it.
+    Mass rho pi (r u)^2 (l u) [kg] (density in kg/m^3, u metres per knot unit) at
+    the stick's midpoint; about it m r^2 / 2 along the stick and m (3 r^2 + l^2) / 12
+    across it [kg * unit^2].
     """
     out = []
     for k in range(knot.n):
         start, end = knot.vertices[(k - 1) % knot.n], knot.vertices[k]
         length = float(np.linalg.norm(end - start))
         u = (end - start) / length
-        mass = density * np.pi * radius**2 * length
+        mass = density * np.pi * (radius * length_unit) ** 2 * (length * length_unit)
         along = np.outer(u, u)
         rotational = 0.5 * mass * radius**2 * along + mass * (3 * radius**2 + length**2) / 12 * (
             np.eye(3) - along
@@ -188,12 +191,26 @@ def world_inertias(model: pin.Model) -> list[pin.Inertia]:
 
 
 def expected_world_inertias(
-    model: pin.Model, knot: lkm_pin.LatticeKnot, radius: float, density: float
+    model: pin.Model,
+    knot: lkm_pin.LatticeKnot,
+    radius: float,
+    density: float,
+    length_unit: float = 1e-3,
 ) -> list[pin.Inertia]:
-    """:func:`stick_inertias` summed per Pinocchio joint, by the parent joint of frame link_k."""
-    sticks = stick_inertias(knot, radius, density)
+    """:func:`stick_inertias` summed per Pinocchio joint, by the parent joint of frame link_k.
+
+    The link with a ghost (frame link_k_ghost) gives half its inertia to the
+    ghost's joint and half to its own.
+    """
+    sticks = stick_inertias(knot, radius, density, length_unit)
     out = [pin.Inertia.Zero() for _ in range(model.njoints)]
     for k in range(knot.n):
         joint = model.frames[model.getFrameId(f"link_{k}")].parentJoint
-        out[joint] = out[joint] + sticks[k]
+        stick = sticks[k]
+        if model.existFrame(f"link_{k}_ghost"):
+            half = pin.Inertia(0.5 * stick.mass, stick.lever, 0.5 * stick.inertia)
+            ghost = model.frames[model.getFrameId(f"link_{k}_ghost")].parentJoint
+            out[ghost] = out[ghost] + half
+            stick = half
+        out[joint] = out[joint] + stick
     return out

@@ -277,7 +277,7 @@ def test_replace_reuses_the_loop_model(name, option, monkeypatch):
         "joint_limits": {label: (-0.5, 1.0)},
         "link_radius": 1.5 * robot.link_radius,
         "joint_radius": 3.0 * robot.joint_radius,
-        "density": 2.5,
+        "density": 1200.0,
     }
     options = values if option == "all" else {option: values[option]}
     before = (robot.active_indices, robot.joint_limits, robot.link_radius, robot.joint_radius)
@@ -294,7 +294,7 @@ def test_replace_reuses_the_loop_model(name, option, monkeypatch):
     np.testing.assert_array_equal(new.joint_limits, limits)
     assert new.link_radius == options.get("link_radius", robot.link_radius)
     assert new.joint_radius == options.get("joint_radius", robot.joint_radius)
-    assert new.loop.density == options.get("density", 1.0)
+    assert new.loop.density == options.get("density", 2700.0)
     outside = np.zeros(knot.n)
     outside[3] = 1.2
     expected = [f"{label}=1.2 not in [-0.5, 1]"] if "joint_limits" in options else []
@@ -340,7 +340,9 @@ def _assert_inertias_equal(got, expected):
 
 
 @pytest.mark.parametrize("name", LOOPS)
-@pytest.mark.parametrize(("factor", "density"), [(0.5, 1.0), (2.0, 1.0), (2.0, 3.5), (1.0, 0.25)])
+@pytest.mark.parametrize(
+    ("factor", "density"), [(0.5, 2700.0), (2.0, 2700.0), (2.0, 7800.0), (1.0, 1000.0)]
+)
 def test_replace_rebuilds_the_inertias(name, factor, density):
     """After replace the inertias are the sticks' cylinders, as built from scratch and reloaded."""
     knot = catalog.get(name)

@@ -32,7 +32,8 @@ OPTIONS = {
     "joint_limits": {"D": (-0.5, 1.0), "H": (-2.0, 0.25)},
     "link_radius": 3.0,
     "joint_radius": 4.5,
-    "density": 2.5,
+    "length_unit": 0.002,
+    "density": 7800.0,
 }
 
 
@@ -86,8 +87,9 @@ def _assert_same_manipulator(loaded, robot, cut, rng):
     for option in ("link_radius", "joint_radius"):
         assert getattr(loaded, option) == pytest.approx(OPTIONS[option], rel=ROUND_TRIP)
     assert loaded.loop.density == pytest.approx(OPTIONS["density"], rel=ROUND_TRIP)
+    assert loaded.loop.length_unit == pytest.approx(OPTIONS["length_unit"], rel=ROUND_TRIP)
     expected = expected_world_inertias(
-        loaded.model, knot, OPTIONS["link_radius"], OPTIONS["density"]
+        loaded.model, knot, OPTIONS["link_radius"], OPTIONS["density"], OPTIONS["length_unit"]
     )
     scale = max(float(np.abs(inertia.matrix()).max()) for inertia in expected)
     for got, want in zip(world_inertias(loaded.model), expected, strict=True):
@@ -156,10 +158,11 @@ def test_geometry_and_inertias_load_in_pinocchio(paper_robot):
     np.testing.assert_allclose(lengths, sorted(paper_robot.knot.lengths), rtol=1e-12)
     assert visual.ngeoms == 24  # 12 sticks + 12 joint spheres
     masses = [paper_robot.model.inertias[j].mass for j in range(1, paper_robot.model.njoints)]
-    assert sum(m > 0 for m in masses) == 11  # every real link; the ghost is massless
+    assert all(m > 0 for m in masses)  # every real link and the ghost, which holds half of one
     lengths = paper_robot.knot.link_lengths
     total = sum(masses) + paper_robot.model.inertias[0].mass
-    expected = np.pi * paper_robot.link_radius**2 * lengths.sum()  # density 1
+    radius = paper_robot.link_radius * 1e-3  # m
+    expected = 2700.0 * np.pi * radius**2 * lengths.sum() * 1e-3  # aluminium sticks [kg]
     assert total == pytest.approx(expected, rel=1e-12)
 
 
@@ -266,7 +269,7 @@ def _edit(text: str, old: str, new: str) -> str:
         ('type="6D"', 'type="3D"', "must be type 6D"),
         ('end_effector_link="6"', 'end_effector_link="0"', "is the fixed link"),
         ('fixed_link="0"', 'fixed_link="12"', "fixed_link"),
-        ('density="1.0"', 'density="-1"', "density"),
+        ('density="2700.0"', 'density="-1"', "density"),
         ('link_radius="2.5"', 'link_radius="nan"', "link_radius"),
         ('active="A B C J K L"', 'active="A B C J K"', "6 distinct joints"),
         ('cut="F"', 'cut="Q"', "cut joint"),

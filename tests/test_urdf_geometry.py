@@ -24,6 +24,7 @@ import pytest
 import lkm_pin
 from lkm_pin.errors import InterferenceError, URDFError
 from lkm_pin.model import LoopModel
+from lkm_pin.model.mass import MassModel
 from lkm_pin.model.urdf import NAMESPACE, build_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -305,10 +306,14 @@ OTHER_CASES = {
     ),
     "extra robot element": (_append(".", "<gazebo />"), ["<gazebo>"]),
     "mass nan": (_inertial("mass", "value", "nan"), ["'link_3'", "value='nan'"]),
-    "mass negative": (_inertial("mass", "value", "-1"), ["'link_3'", "mass -1", "2945.24"]),
+    "mass negative": (_inertial("mass", "value", "-1"), ["'link_3'", "mass -1", "0.007952156"]),
     "mass other than the density's": (
-        _inertial("mass", "value", "3000"),
-        ["'link_3'", "mass 3000", "2945.24", "density 1"],
+        _inertial("mass", "value", "0.008"),
+        ["'link_3'", "mass 0.008", "0.007952156", "density 2700 kg/m^3", "length_unit 0.001 m"],
+    ),
+    "ghost without its half": (
+        _inertial("mass", "value", "0.0053", link="link_6_ghost"),
+        ["'link_6_ghost'", "mass 0.0053", "0.002650718", "half of link 6's"],
     ),
     "inertia garbage": (_inertial("inertia", "ixx", "abc"), ["'link_3'", "ixx='abc'"]),
     "inertia empty": (_inertial("inertia", "iyy", ""), ["'link_3'", "iyy=''"]),
@@ -334,6 +339,17 @@ OTHER_CASES = {
     "loop link_radius other": (_loop("link_radius", "3.0"), ["radius 2.5", "link_radius 3"]),
     "loop joint_radius garbage": (_loop("joint_radius", "big"), ["joint_radius='big'"]),
     "loop density zero": (_loop("density", "0"), ["density='0'"]),
+    "loop length_unit negative": (_loop("length_unit", "-0.001"), ["length_unit='-0.001'"]),
+    "loop joint_masses negative": (
+        _loop("joint_masses", "0 0 0 -1 0 0 0 0 0 0 0 0"),
+        ["joint_masses=", "masses >= 0"],
+    ),
+    "loop joint_masses short": (_loop("joint_masses", "0 0"), ["joint_masses='0 0'", "12"]),
+    "loop payload garbage": (_loop("payload", "heavy"), ["payload='heavy'"]),
+    "loop other joint masses": (
+        _loop("joint_masses", "0 0 0 0.1 0 0 0 0 0 0 0 0"),
+        ["<inertial>", "joint masses"],
+    ),
     "loop fixed_link garbage": (_loop("fixed_link", "one"), ["fixed_link='one'", "0..11"]),
     "loop fixed_link out of range": (_loop("fixed_link", "12"), ["fixed_link=12", "0..11"]),
     "loop end_effector_link negative": (_loop("end_effector_link", "-1"), ["'-1'"]),
@@ -484,7 +500,7 @@ def test_a_consistent_oversized_radius_reports_the_radius_that_fits(paper_robot)
         joint_limits=loop.limits,
         link_radius=1000.0,
         joint_radius=2000.0,
-        density=1.0,
+        mass=MassModel(),
     )
     with pytest.raises(InterferenceError) as info:
         LoopModel.from_urdf(text)

@@ -12,8 +12,8 @@
   <link name="link_0">
     <inertial>
       <origin xyz="50.0 0.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="6135.9231515425645" ixy="0.0" ixz="0.0" iyy="1639314.135320455" iyz="0.0" izz="1639314.135320455" />
+      <mass value="0.005301437602932777" />
+      <inertia ixx="0.016566992509164928" ixy="0.0" ixz="0.0" iyy="4.4261481653652295" iyz="0.0" izz="4.4261481653652295" />
     </inertial>
     <visual name="stick_LA">
       <origin xyz="50.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
@@ -32,8 +32,8 @@
   <link name="link_1">
     <inertial>
       <origin xyz="0.0 25.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="981.7477042468104" />
-      <inertia ixx="206064.75250597112" ixy="0.0" ixz="0.0" iyy="3067.9615757712822" iyz="0.0" izz="206064.75250597112" />
+      <mass value="0.0026507188014663883" />
+      <inertia ixx="0.5563748317661221" ixy="0.0" ixz="0.0" iyy="0.008283496254582464" iyz="0.0" izz="0.5563748317661221" />
     </inertial>
     <visual name="stick_AB">
       <origin xyz="0.0 25.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
@@ -71,8 +71,8 @@
   <link name="link_2">
     <inertial>
       <origin xyz="0.0 0.0 -50.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="1639314.135320455" ixy="0.0" ixz="0.0" iyy="1639314.135320455" iyz="0.0" izz="6135.9231515425645" />
+      <mass value="0.005301437602932777" />
+      <inertia ixx="4.4261481653652295" ixy="0.0" ixz="0.0" iyy="4.4261481653652295" iyz="0.0" izz="0.016566992509164928" />
     </inertial>
     <visual name="stick_BC">
       <origin xyz="0.0 0.0 -50.0" rpy="0.0 0.0 0.0" />
@@ -110,8 +110,8 @@
   <link name="link_3">
     <inertial>
       <origin xyz="75.0 0.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="2945.243112740431" />
-      <inertia ixx="9203.884727313847" ixy="0.0" ixz="0.0" iyy="5526932.778751965" iyz="0.0" izz="5526932.778751965" />
+      <mass value="0.007952156404399164" />
+      <inertia ixx="0.024850488763747385" ixy="0.0" ixz="0.0" iyy="14.922718502630305" iyz="0.0" izz="14.922718502630305" />
     </inertial>
     <visual name="stick_CD">
       <origin xyz="75.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
@@ -149,8 +149,8 @@
   <link name="link_4">
     <inertial>
       <origin xyz="0.0 -50.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="1639314.135320455" ixy="0.0" ixz="0.0" iyy="6135.9231515425645" iyz="0.0" izz="1639314.135320455" />
+      <mass value="0.005301437602932777" />
+      <inertia ixx="4.4261481653652295" ixy="0.0" ixz="0.0" iyy="0.016566992509164928" iyz="0.0" izz="4.4261481653652295" />
     </inertial>
     <visual name="stick_DE">
       <origin xyz="0.0 -50.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
@@ -188,8 +188,8 @@
   <link name="link_5">
     <inertial>
       <origin xyz="0.0 0.0 25.0" rpy="0.0 0.0 0.0" />
-      <mass value="981.7477042468104" />
-      <inertia ixx="206064.75250597112" ixy="0.0" ixz="0.0" iyy="206064.75250597112" iyz="0.0" izz="3067.9615757712822" />
+      <mass value="0.0026507188014663883" />
+      <inertia ixx="0.5563748317661221" ixy="0.0" ixz="0.0" iyy="0.5563748317661221" iyz="0.0" izz="0.008283496254582464" />
     </inertial>
     <visual name="stick_EF">
       <origin xyz="0.0 0.0 25.0" rpy="0.0 0.0 0.0" />
@@ -224,7 +224,13 @@
     <origin xyz="0.0 -100.0 0.0" rpy="0.0 0.0 0.0" />
     <axis xyz="1.0 0.0 0.0" />
   </joint>
-  <link name="link_6_ghost" />
+  <link name="link_6_ghost">
+    <inertial>
+      <origin xyz="-50.0 0.0 0.0" rpy="0.0 0.0 0.0" />
+      <mass value="0.0026507188014663883" />
+      <inertia ixx="0.008283496254582464" ixy="0.0" ixz="0.0" iyy="2.2130740826826147" iyz="0.0" izz="2.2130740826826147" />
+    </inertial>
+  </link>
   <joint name="joint_F" type="continuous">
     <parent link="link_5" />
     <child link="link_6_ghost" />
@@ -234,8 +240,8 @@
   <link name="link_11">
     <inertial>
       <origin xyz="0.0 0.0 -75.0" rpy="0.0 0.0 0.0" />
-      <mass value="2945.243112740431" />
-      <inertia ixx="5526932.778751965" ixy="0.0" ixz="0.0" iyy="5526932.778751965" iyz="0.0" izz="9203.884727313847" />
+      <mass value="0.007952156404399164" />
+      <inertia ixx="14.922718502630305" ixy="0.0" ixz="0.0" iyy="14.922718502630305" iyz="0.0" izz="0.024850488763747385" />
     </inertial>
     <visual name="stick_KL">
       <origin xyz="0.0 0.0 -75.0" rpy="0.0 0.0 0.0" />
@@ -273,8 +279,8 @@
   <link name="link_10">
     <inertial>
       <origin xyz="0.0 50.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="1639314.135320455" ixy="0.0" ixz="0.0" iyy="6135.9231515425645" iyz="0.0" izz="1639314.135320455" />
+      <mass value="0.005301437602932777" />
+      <inertia ixx="4.4261481653652295" ixy="0.0" ixz="0.0" iyy="0.016566992509164928" iyz="0.0" izz="4.4261481653652295" />
     </inertial>
     <visual name="stick_JK">
       <origin xyz="0.0 50.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
@@ -312,8 +318,8 @@
   <link name="link_9">
     <inertial>
       <origin xyz="-25.0 0.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="981.7477042468104" />
-      <inertia ixx="3067.9615757712822" ixy="0.0" ixz="0.0" iyy="206064.75250597112" iyz="0.0" izz="206064.75250597112" />
+      <mass value="0.0026507188014663883" />
+      <inertia ixx="0.008283496254582464" ixy="0.0" ixz="0.0" iyy="0.5563748317661221" iyz="0.0" izz="0.5563748317661221" />
     </inertial>
     <visual name="stick_IJ">
       <origin xyz="-25.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
@@ -351,8 +357,8 @@
   <link name="link_8">
     <inertial>
       <origin xyz="0.0 0.0 50.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="1639314.135320455" ixy="0.0" ixz="0.0" iyy="1639314.135320455" iyz="0.0" izz="6135.9231515425645" />
+      <mass value="0.005301437602932777" />
+      <inertia ixx="4.4261481653652295" ixy="0.0" ixz="0.0" iyy="4.4261481653652295" iyz="0.0" izz="0.016566992509164928" />
     </inertial>
     <visual name="stick_HI">
       <origin xyz="0.0 0.0 50.0" rpy="0.0 0.0 0.0" />
@@ -390,8 +396,8 @@
   <link name="link_7">
     <inertial>
       <origin xyz="0.0 -75.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="2945.243112740431" />
-      <inertia ixx="5526932.778751965" ixy="0.0" ixz="0.0" iyy="9203.884727313847" iyz="0.0" izz="5526932.778751965" />
+      <mass value="0.007952156404399164" />
+      <inertia ixx="14.922718502630305" ixy="0.0" ixz="0.0" iyy="0.024850488763747385" iyz="0.0" izz="14.922718502630305" />
     </inertial>
     <visual name="stick_GH">
       <origin xyz="0.0 -75.0 0.0" rpy="-1.5707963267948966 0.0 0.0" />
@@ -429,8 +435,8 @@
   <link name="link_6">
     <inertial>
       <origin xyz="50.0 0.0 0.0" rpy="0.0 0.0 0.0" />
-      <mass value="1963.4954084936207" />
-      <inertia ixx="6135.9231515425645" ixy="0.0" ixz="0.0" iyy="1639314.135320455" iyz="0.0" izz="1639314.135320455" />
+      <mass value="0.0026507188014663883" />
+      <inertia ixx="0.008283496254582464" ixy="0.0" ixz="0.0" iyy="2.2130740826826147" iyz="0.0" izz="2.2130740826826147" />
     </inertial>
     <visual name="stick_FG">
       <origin xyz="50.0 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
@@ -478,7 +484,7 @@
     <origin xyz="0.0 -150.0 0.0" rpy="0.0 0.0 0.0" />
     <axis xyz="0.0 0.0 -1.0" />
   </joint>
-  <lkm:loop knot="trefoil" fixed_link="0" end_effector_link="6" active="A B C J K L" cut="F" link_radius="2.5" joint_radius="5.0" density="1.0">
+  <lkm:loop knot="trefoil" fixed_link="0" end_effector_link="6" active="A B C J K L" cut="F" link_radius="2.5" joint_radius="5.0" length_unit="0.001" density="2700.0" joint_masses="0.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0 0.0" payload="0.0">
     <lkm:joint label="A" name="joint_A" reversed="false" />
     <lkm:joint label="B" name="joint_B" reversed="false" />
     <lkm:joint label="C" name="joint_C" reversed="false" />

@@ -5,7 +5,7 @@ A closed chain has no URDF of its own, so the loop is cut at one joint.
 * The **root** is the fixed link f; its frame is the fixed frame at joint A.
 * **Branch 1** runs forward from the fixed link through joints f, f+1, ...,
   up to and including the cut joint k, whose child is a *ghost* of link k+1
-  (a massless copy with no geometry).
+  (a copy with no geometry that holds half of link k+1's inertia).
 * **Branch 2** runs backward through joints f-1, f-2, ..., k+1 and ends at the
   real link k+1. A backward joint i has parent link i+1 and child link i, and
   its URDF axis is minus the home axis: turning link i about -s by q is the
@@ -21,7 +21,10 @@ Every link frame is parallel to the fixed frame at home and sits at its tree
 parent joint (the root at the origin), so joint origins are differences of
 lattice vertices and carry no rotation. Links carry a cylinder along their
 stick (visual and collision), a sphere at the joint they own (red if active),
-and the inertia of a solid cylinder of the given density.
+and their inertial (:mod:`lkm_pin.model.mass`: the solid stick, point masses at
+joints, the payload); the ghost and the real closed link hold half of that
+link's inertial each. The ``<lkm:loop>`` element records the mass model's
+length unit, density, joint masses and payload.
 
 Joints without limits are URDF ``continuous`` joints; joints with limits are
 ``revolute`` joints whose ``<limit>`` holds the bounds [rad].
@@ -42,7 +45,6 @@ import re
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -51,6 +53,8 @@ from numpy.typing import NDArray
 from ..errors import URDFError
 from ..inputs import DECIMAL
 from ..knots import GEOMETRY_TOLERANCE, LatticeKnot
+from .layout import TreeLayout, ghost_name, joint_name, link_name, sphere_joints
+from .mass import MassModel, body_inertias
 
 #: XML namespace of the closure extension element.
 NAMESPACE = "urn:lkm-pin:loop:1"
@@ -63,125 +67,6 @@ STICK_RGBA = (0.25, 0.45, 0.75, 1.0)
 _HALF_PI = math.pi / 2.0
 #: Roll-pitch-yaw taking a URDF cylinder's z axis onto the lattice axis x, y or z.
 _CYLINDER_RPY = ((0.0, _HALF_PI, 0.0), (-_HALF_PI, 0.0, 0.0), (0.0, 0.0, 0.0))
-
-
-def link_name(k: int) -> str:
-    """URDF name of link k."""
-    return f"link_{k}"
-
-
-def ghost_name(k: int) -> str:
-    """URDF name of the ghost copy of link k that ends branch 1."""
-    return f"link_{k}_ghost"
-
-
-def joint_name(label: str) -> str:
-    """URDF name of the joint with this label."""
-    return f"joint_{label}"
-
-
-@dataclass(frozen=True)
-class TreeLayout:
-    """How the loop is cut into a tree.
-
-    Attributes:
-        n: Number of joints.
-        fixed_link: The root link f.
-        cut: Loop index of the cut joint k.
-        forward: Joints of branch 1 in tree order (f, f+1, ..., k).
-        backward: Joints of branch 2 in tree order (f-1, f-2, ..., k+1).
-    """
-
-    n: int
-    fixed_link: int
-    cut: int
-
-    @cached_property
-    def forward(self) -> tuple[int, ...]:
-        """Joints of branch 1 in tree order (f, f+1, ..., k)."""
-        count = (self.cut - self.fixed_link) % self.n + 1
-        return tuple((self.fixed_link + t) % self.n for t in range(count))
-
-    @cached_property
-    def backward(self) -> tuple[int, ...]:
-        """Joints of branch 2 in tree order (f-1, f-2, ..., k+1)."""
-        count = self.n - len(self.forward)
-        return tuple((self.fixed_link - 1 - t) % self.n for t in range(count))
-
-    @cached_property
-    def _backward_set(self) -> frozenset[int]:
-        return frozenset(self.backward)
-
-    @cached_property
-    def _forward_parents(self) -> frozenset[int]:
-        return frozenset(self.forward[:-1])
-
-    def is_reversed(self, joint: int) -> bool:
-        """True for a joint of branch 2 (parent link i+1, child link i)."""
-        return joint in self._backward_set
-
-    @property
-    def closed_link(self) -> int:
-        """The link k+1 that the weld closes (ghost in branch 1, real in branch 2)."""
-        return (self.cut + 1) % self.n
-
-    def link_origins(self, vertices: NDArray[np.float64]) -> dict[int, NDArray[np.float64]]:
-        """Each link's frame origin (its tree parent joint; the root at the origin) at home."""
-        origins: dict[int, NDArray[np.float64]] = {self.fixed_link: np.zeros(3)}
-        for j in self.forward[:-1]:
-            origins[(j + 1) % self.n] = vertices[j]
-        for j in self.backward:
-            origins[j] = vertices[j]
-        return origins
-
-    def link_joint(self, k: int) -> int | None:
-        """The loop joint whose tree child is link k (None for the root)."""
-        if k == self.fixed_link:
-            return None
-        return (k - 1) % self.n if (k - 1) % self.n in self._forward_parents else k
-
-
-def stick_inertia(
-    knot: LatticeKnot, k: int, radius: float, density: float
-) -> tuple[float, NDArray[np.float64], list[float]]:
-    """Mass, centre (fixed frame, home) and principal moments of link k's solid cylinder.
-
-    The moments are about the centre along x, y, z (the stick lies along one of them):
-    m r^2 / 2 along the stick, m (3 r^2 + l^2) / 12 across it.
-    """
-    start, stick = knot.vertices[(k - 1) % knot.n], knot.sticks[(k - 1) % knot.n]
-    length = float(np.linalg.norm(stick))
-    mass = density * math.pi * radius**2 * length
-    across = mass * (3.0 * radius**2 + length**2) / 12.0
-    moments = [across, across, across]
-    moments[int(np.argmax(np.abs(stick)))] = 0.5 * mass * radius**2
-    return mass, start + 0.5 * stick, moments
-
-
-def sphere_joints(layout: TreeLayout) -> dict[int, tuple[int, ...]]:
-    """The joints whose spheres each link carries, per link.
-
-    A joint's sphere sits on its tree child; the cut joint's on the real link k+1.
-    """
-    n = layout.n
-    owner = {(j + 1) % n: j for j in layout.forward[:-1]}
-    owner.update({j: j for j in layout.backward})
-    return {
-        k: tuple(
-            j
-            for j in (owner.get(k), layout.cut if k == layout.closed_link else None)
-            if j is not None
-        )
-        for k in range(n)
-    }
-
-
-def default_cut(n: int, fixed_link: int) -> int:
-    """The cut that splits the loop into two branches of n/2 joints (halving tree depth).
-
-    For the trefoil with link 0 fixed this is joint F (index 5).
-    """
-    return (fixed_link + n // 2 - 1) % n
 
 
 def _fmt(x: float) -> str:
@@ -201,6 +86,25 @@ def _material(parent: ET.Element, name: str, rgba: Sequence[float]) -> None:
     ET.SubElement(material, "color", rgba=_vec(rgba))
 
 
+_INERTIA_ENTRIES: tuple[tuple[str, int, int], ...] = (
+    ("ixx", 0, 0),
+    ("ixy", 0, 1),
+    ("ixz", 0, 2),
+    ("iyy", 1, 1),
+    ("iyz", 1, 2),
+    ("izz", 2, 2),
+)
+
+
+def _inertial_element(link: ET.Element, inertia: pin.Inertia, origin: NDArray[np.float64]) -> None:
+    """An ``<inertial>``: a fixed-frame inertia at home, in a link frame at ``origin``."""
+    inertial = ET.SubElement(link, "inertial")
+    _origin(inertial, inertia.lever - origin)
+    ET.SubElement(inertial, "mass", value=_fmt(inertia.mass))
+    matrix = inertia.inertia
+    ET.SubElement(inertial, "inertia", {key: _fmt(matrix[r, c]) for key, r, c in _INERTIA_ENTRIES})
+
+
 def build_urdf(
     knot: LatticeKnot,
     *,
@@ -211,7 +115,7 @@ def build_urdf(
     joint_limits: NDArray[np.float64],
     link_radius: float,
     joint_radius: float,
-    density: float,
+    mass: MassModel,
     robot_name: str | None = None,
 ) -> str:
     """Emit the URDF text of a knot manipulator (see the module docstring).
@@ -226,7 +130,8 @@ def build_urdf(
             a row (-inf, inf) makes a continuous joint.
         link_radius: Radius of the stick cylinders [length].
         joint_radius: Radius of the joint spheres [length].
-        density: Mass per unit volume of the sticks [mass/length^3].
+        mass: What the links weigh (:class:`~lkm_pin.model.mass.MassModel`): each
+            link's inertial is its share of :func:`~lkm_pin.model.mass.body_inertias`.
         robot_name: The ``<robot name>`` (default: the knot's name or "lattice_knot").
     """
     n = knot.n
@@ -243,27 +148,15 @@ def build_urdf(
 
     origins = layout.link_origins(vertices)
     spheres = sphere_joints(layout)
+    bodies = body_inertias(knot, layout, end_effector_link, link_radius, mass)
 
     def add_link(k: int) -> None:
         link = ET.SubElement(robot, "link", name=link_name(k))
         stick = sticks[(k - 1) % n]
         length = float(np.linalg.norm(stick))
         axis = int(np.argmax(np.abs(stick)))
-        mass, centre, moments = stick_inertia(knot, k, link_radius, density)
-        centre = centre - origins[k]
-        inertial = ET.SubElement(link, "inertial")
-        _origin(inertial, centre)
-        ET.SubElement(inertial, "mass", value=_fmt(mass))
-        ET.SubElement(
-            inertial,
-            "inertia",
-            ixx=_fmt(moments[0]),
-            ixy="0.0",
-            ixz="0.0",
-            iyy=_fmt(moments[1]),
-            iyz="0.0",
-            izz=_fmt(moments[2]),
-        )
+        centre = knot.vertices[(k - 1) % n] + 0.5 * stick - origins[k]
+        _inertial_element(link, bodies[k], origins[k])
         for tag in ("visual", "collision"):
             element = ET.SubElement(link, tag, name=f"stick_{knot.link_name(k)}")
             _origin(element, centre, _CYLINDER_RPY[axis])
@@ -304,7 +197,8 @@ def build_urdf(
     for j in layout.forward:
         child = (j + 1) % n
         if j == cut:
-            ET.SubElement(robot, "link", name=ghost_name(child))
+            ghost = ET.SubElement(robot, "link", name=ghost_name(child))
+            _inertial_element(ghost, bodies["ghost"], vertices[cut])
             add_joint(j, link_name(j), ghost_name(child), origins[j])
         else:
             add_link(child)
@@ -324,8 +218,13 @@ def build_urdf(
         cut=knot.labels[cut],
         link_radius=_fmt(link_radius),
         joint_radius=_fmt(joint_radius),
-        density=_fmt(density),
+        length_unit=_fmt(mass.length_unit),
+        density=_fmt(mass.density),
+        joint_masses=_vec(mass.joint_masses or (0.0,) * n),
+        payload=_fmt(mass.payload),
     )
+    if mass.payload_point is not None:
+        loop.set("payload_point", _vec(mass.payload_point))
     for j in range(n):
         ET.SubElement(
             loop,
@@ -380,7 +279,7 @@ class LoopSpec:
         weld_type: The weld's type attribute ("6D").
         link_radius: Stick radius [length].
         joint_radius: Joint sphere radius [length].
-        density: Stick density [mass/length^3].
+        mass: The mass model (length unit, density, joint masses, payload).
     """
 
     knot_name: str
@@ -396,7 +295,7 @@ class LoopSpec:
     weld_type: str
     link_radius: float
     joint_radius: float
-    density: float
+    mass: MassModel
 
 
 #: Relative tolerance within which a file's radii, lengths, masses and inertias must
@@ -551,7 +450,28 @@ def read_loop(urdf_text: str) -> LoopSpec:
         weld_type=weld.get("type", ""),
         link_radius=_positive(loop, "link_radius", where),
         joint_radius=_positive(loop, "joint_radius", where),
+        mass=_mass_model(loop, len(entries), where),
+    )
+
+
+def _mass_model(loop: ET.Element, n: int, where: str) -> MassModel:
+    """The mass attributes of a ``<lkm:loop>`` element."""
+    masses = _read(loop, "joint_masses", n, where, hint=f"one mass >= 0 [kg] per joint, {n} joints")
+    payload = _read(loop, "payload", 1, where, hint="a mass >= 0 [kg]")
+    for attribute, values in (("joint_masses", masses), ("payload", payload)):
+        if (values < 0.0).any():
+            raise URDFError(
+                f"{where} has {attribute}={loop.get(attribute)!r}; expected masses >= 0 [kg]"
+            )
+    point = loop.get("payload_point")
+    return MassModel(
+        length_unit=_positive(loop, "length_unit", where),
         density=_positive(loop, "density", where),
+        joint_masses=tuple(float(m) for m in masses),
+        payload=float(payload[0]),
+        payload_point=None
+        if point is None
+        else tuple(float(x) for x in _read(loop, "payload_point", 3, where)),  # type: ignore[arg-type]
     )
 
 
@@ -898,23 +818,20 @@ def read_tree(urdf_text: str, spec: LoopSpec) -> TreeSpec:
     ghost = links[ghost_name(closed)]
     held = [
         f"<{tag}>"
-        for tag, present in (
-            ("inertial", ghost.inertial is not None),
-            ("visual", bool(ghost.visual)),
-            ("collision", bool(ghost.collision)),
-        )
+        for tag, present in (("visual", bool(ghost.visual)), ("collision", bool(ghost.collision)))
         if present
     ]
     if held:
         raise URDFError(
-            f"link {ghost.name!r} has {', '.join(held)}; expected nothing: the ghost of link "
-            f"{closed} is massless and has no geometry"
+            f"link {ghost.name!r} has {', '.join(held)}; expected an <inertial> only: the ghost "
+            f"of link {closed} has no geometry"
         )
-    for k in range(n):
-        if links[link_name(k)].inertial is None:
+    for name in (*(link_name(k) for k in range(n)), ghost.name):
+        if links[name].inertial is None:
             raise URDFError(
-                f"{_link_words(link_name(k), spec.labels)} has no <inertial>; expected that of "
-                "its solid cylinder"
+                f"{_link_words(name, spec.labels)} has no <inertial>; expected "
+                + (f"half of link {closed}'s" if name == ghost.name else "its stick's")
+                + " (a mass model in every link)"
             )
     return TreeSpec(layout, links, joints, ET.tostring(root, encoding="unicode"))
 
@@ -943,7 +860,8 @@ def check_geometry(
     its stick (centre at the stick's midpoint, radius the loop element's
     ``link_radius``, length the stick's) and a sphere of radius ``joint_radius``
     at each joint it carries (:func:`sphere_joints`); its inertial that of a
-    solid cylinder of the loop element's density. Radii, lengths, masses and
+    link's share of :func:`~lkm_pin.model.mass.body_inertias` for the loop element's
+    mass model (the ghost's too). Radii, lengths, masses and
     inertias agree within :data:`VALUE_TOLERANCE` (relative), positions within
     ``GEOMETRY_TOLERANCE`` times the longest stick, directions within
     ``GEOMETRY_TOLERANCE``.
@@ -962,6 +880,7 @@ def check_geometry(
     n = knot.n
     atol = GEOMETRY_TOLERANCE * knot.scale
     spheres = sphere_joints(layout)
+    bodies = body_inertias(knot, layout, spec.end_effector_link, spec.link_radius, spec.mass)
     for k in range(n):
         name = link_name(k)
         link = tree.links[name]
@@ -1030,33 +949,61 @@ def check_geometry(
                         f"{VALUE_TOLERANCE:g})"
                     )
                 centres[t] = np.full(3, np.inf)  # each sphere stands for one joint
-        _check_inertial(link, where, spec, knot, k, frame)
+        _check_inertial(
+            link, where, spec, bodies[k], frame, _share(k, layout, "its stick"), knot.scale
+        )
+    ghost = ghost_name(layout.closed_link)
+    _check_inertial(
+        tree.links[ghost],
+        _link_words(ghost, knot.labels),
+        spec,
+        bodies["ghost"],
+        frames[ghost],
+        f"half of link {layout.closed_link}'s",
+        knot.scale,
+    )
+
+
+def _share(k: int, layout: TreeLayout, what: str) -> str:
+    if k == layout.closed_link:
+        return f"half of {what}, joint masses and payload (the ghost holds the other half)"
+    return f"{what}, joint masses and payload"
 
 
 def _check_inertial(
-    link: LinkSpec, where: str, spec: LoopSpec, knot: LatticeKnot, k: int, frame: pin.SE3
+    link: LinkSpec,
+    where: str,
+    spec: LoopSpec,
+    expected: pin.Inertia,
+    frame: pin.SE3,
+    what: str,
+    scale: float,
 ) -> None:
+    """A link's ``<inertial>`` against the fixed-frame inertia at home it should hold."""
     inertial = link.inertial
     assert inertial is not None  # read_tree requires one
-    mass, centre, moments = stick_inertia(knot, k, spec.link_radius, spec.density)
-    solid = (
-        f"that of a solid cylinder of radius {spec.link_radius:.10g} and density "
-        f"{spec.density:.10g} (relative tolerance {VALUE_TOLERANCE:g})"
+    mass = spec.mass
+    model = (
+        f"{what} (stick radius {spec.link_radius:.10g}, density {mass.density:.10g} kg/m^3, "
+        f"length_unit {mass.length_unit:.10g} m; relative tolerance {VALUE_TOLERANCE:g})"
     )
     where = f"{where} <inertial>"
-    if not _close(inertial.mass, mass):
-        raise URDFError(f"{where} has mass {inertial.mass:.10g}; expected {mass:.10g}, {solid}")
-    placement = frame * pin.SE3(pin.rpy.rpyToMatrix(inertial.rpy), inertial.xyz)
-    if np.linalg.norm(placement.translation - centre) > GEOMETRY_TOLERANCE * knot.scale:
+    if not _close(inertial.mass, expected.mass):
         raise URDFError(
-            f"{where} has origin xyz {_vec_words(inertial.xyz)}; expected the stick's midpoint "
-            f"{_vec_words(frame.inverse().act(centre))}"
+            f"{where} has mass {inertial.mass:.10g}; expected {expected.mass:.10g}, {model}"
         )
-    rotation = placement.rotation
-    expected = rotation.T @ np.diag(moments) @ rotation
-    if np.abs(inertial.inertia - expected).max() > VALUE_TOLERANCE * max(moments):
-        entries = [("ixx", 0, 0), ("ixy", 0, 1), ("ixz", 0, 2), ("iyy", 1, 1), ("iyz", 1, 2)]
-        entries.append(("izz", 2, 2))
-        given = " ".join(f"{key}={inertial.inertia[r, c]:.10g}" for key, r, c in entries)
-        wanted = " ".join(f"{key}={expected[r, c] + 0.0:.10g}" for key, r, c in entries)
-        raise URDFError(f"{where} has {given}; expected {wanted}, {solid}")
+    placement = frame * pin.SE3(pin.rpy.rpyToMatrix(inertial.rpy), inertial.xyz)
+    inverse = frame.inverse()
+    if np.linalg.norm(placement.translation - expected.lever) > GEOMETRY_TOLERANCE * scale:
+        raise URDFError(
+            f"{where} has origin xyz {_vec_words(inertial.xyz)}; expected the centre of mass "
+            f"{_vec_words(inverse.act(expected.lever))}, {model}"
+        )
+    # The file's inertia about its origin, axes of its rpy, turned to the fixed frame.
+    given = placement.rotation @ inertial.inertia @ placement.rotation.T
+    wanted = expected.inertia
+    if np.abs(given - wanted).max() > VALUE_TOLERANCE * np.abs(wanted).max():
+        local = frame.rotation.T @ wanted @ frame.rotation
+        shown = " ".join(f"{key}={inertial.inertia[r, c]:.10g}" for key, r, c in _INERTIA_ENTRIES)
+        asked = " ".join(f"{key}={local[r, c] + 0.0:.10g}" for key, r, c in _INERTIA_ENTRIES)
+        raise URDFError(f"{where} has {shown}; expected {asked} (rpy 0 0 0), {model}")
