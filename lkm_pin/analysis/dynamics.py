@@ -208,16 +208,14 @@ class DynamicsModel:
     def constraint_jacobian(self, q_pin: NDArray[np.float64]) -> NDArray[np.float64]:
         """The weld's 6 x n constraint Jacobian [m, rad], columns in loop order (hold the lock)."""
         pin.computeJointJacobians(self.model, self.data, q_pin)
-        jacobian = pin.getConstraintJacobian(
-            self.model, self.data, self.constraint, self.constraint_datas[0]
-        )
+        cdata = self.constraint_datas[0]
+        self.constraint.calc(self.model, self.data, cdata)  # the weld frames at q_pin
+        jacobian = pin.getConstraintJacobian(self.model, self.data, self.constraint, cdata)
         return jacobian[:, self.loop.idx_v]
 
     def weld_rotation(self) -> NDArray[np.float64]:
-        """Rotation of the weld frame (on the ghost) in the fixed frame, after kinematics."""
-        return (
-            self.data.oMi[self.constraint.joint1_id] * self.constraint.joint1_placement
-        ).rotation
+        """Rotation of the weld frame (on the ghost) in the fixed frame (after the Jacobian)."""
+        return np.array(self.constraint_datas[0].oMc1.rotation)
 
     def accelerations(
         self, q_pin: NDArray[np.float64], v_pin: NDArray[np.float64], tau_pin: NDArray[np.float64]
