@@ -58,3 +58,21 @@ def test_readme_python_example_runs(code, tmp_path, monkeypatch):
 def _write(path: Path, text: str) -> str:
     path.write_text(text)
     return str(path)
+
+
+def test_dynamics_example_reports_a_conserved_energy():
+    """examples/dynamics.py runs the 0.3 s free fall to its end with the energy kept."""
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "dynamics.py")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    fall = re.search(r"0\.3 s of free fall in 300 RK4 steps .* drift (\S+) J", result.stdout)
+    assert fall is not None, result.stdout
+    assert abs(float(fall.group(1))) < 1e-6
+    assert "free fall stopped at t = " in result.stdout  # with the interference check
+    assert "written to a temporary file" in result.stdout

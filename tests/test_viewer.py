@@ -289,3 +289,42 @@ def test_show_modes_draws_each_mode_beside_the_first(tmp_path, paper_robot):
     # Both modes' active joints are red: about twice the red area of one robot,
     # which the camera, moved back, shows smaller.
     assert _red(after).sum() > 0.3 * _red(before).sum()
+
+
+def _moving_simulation(robot):
+    """0.05 s from home with some active rates (dt 1 ms: 51 rows that move visibly)."""
+    return robot.simulate(None, [3.0, -1.5, 2.4, 0.9, -3.0, 1.8], duration=0.05, dt=1e-3)
+
+
+def test_play_takes_a_simulation_at_its_own_times(viewer, paper_robot):
+    """Rows dt apart are played in real time at fps: the row nearest each frame, and the last."""
+    sim = _moving_simulation(paper_robot)
+    frames = [0, 33, 50]  # 0 and 1/30 s of 0.05 s at 30 fps, then the end
+    assert viewer.play(sim, fps=30).tolist() == frames
+    assert viewer.play(sim.configurations, fps=30, dt=sim.dt).tolist() == frames
+    assert viewer.play(sim.configurations, fps=30, times=sim.times).tolist() == frames
+    assert viewer.play(sim.configurations, fps=100, dt=sim.dt, live=True).tolist() == [
+        0,
+        10,
+        20,
+        30,
+        40,
+        50,
+    ]
+    assert viewer.play(sim.configurations[:4], fps=30).tolist() == [0, 1, 2, 3]  # no times
+    for bad, match in (
+        ({"fps": -1.0}, "frame rate"),
+        ({"fps": math.nan}, "frame rate"),
+        ({"dt": 0.0}, "time step"),
+        ({"times": sim.times[:-1]}, "increasing times"),
+        ({"times": sim.times[::-1]}, "increasing times"),
+        ({"dt": 1e-3, "times": sim.times}, "not both"),
+    ):
+        with pytest.raises(InputError, match=match):
+            viewer.play(sim.configurations, **bad)
+    with pytest.raises(InputError, match="its own times"):
+        viewer.play(sim, dt=1e-3)
+    opened = sim.configurations.copy()
+    opened[33, 4] += 0.1
+    with pytest.raises(InputError, match=r"configurations\[33\].*closed configuration"):
+        viewer.play(opened, fps=30, dt=sim.dt)

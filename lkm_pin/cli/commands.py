@@ -18,6 +18,13 @@ Subcommands:
 * ``lkm snapshot FILE.png``: render that scene with headless Chromium.
 * ``lkm workspace``: sample the end-effector workspace, print its summary, plot it.
 * ``lkm knots``: the catalogue; ``lkm identify FILE``: the knot type of a polygon.
+* ``lkm torques``: the gravity torques that hold a closed configuration still [N m].
+* ``lkm simulate --duration T``: forward dynamics of the closed loop (RK4), a summary and
+  the trajectory as CSV or JSON (``-o``).
+* ``lkm mjcf``: write the MJCF of the closed loop for MuJoCo (SI).
+
+``urdf``, ``torques``, ``simulate`` and ``mjcf`` take the mass options
+(``--length-unit``, ``--density``, ``--joint-mass``, ``--payload``).
 """
 
 from __future__ import annotations
@@ -27,6 +34,7 @@ import io
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
@@ -38,7 +46,7 @@ from .. import __version__
 from ..analysis.closure import solve, solve_branch
 from ..analysis.modes import METHOD, assembly_modes
 from ..analysis.workspace import plot as plot_workspace
-from ..errors import BranchError, InputError, Interrupted, TrackingError
+from ..errors import BranchError, InputError, Interrupted, SimulationError, TrackingError
 from ..files import check_suffix, check_writable, write_text
 from ..inputs import is_decimal
 from ..knots import trefoil
@@ -55,6 +63,7 @@ from .contract import (
 )
 
 if TYPE_CHECKING:
+    from ..analysis.dynamics import Simulation
     from ..analysis.modes import PathModes
     from ..analysis.workspace import WorkspaceResult
     from ..view import Viewer
@@ -89,6 +98,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
     """The manipulator the knot options describe; options that cannot apply are errors."""
     lengths = [f"--{name}" for name in "abc" if getattr(args, name, None) is not None]
     link_radius = getattr(args, "link_radius", None)
+    mass = _mass_options(args)
     if getattr(args, "urdf_file", None):
         conflicting = [*lengths, *(["--knot"] if getattr(args, "knot", None) is not None else [])]
         if conflicting:
@@ -99,7 +109,7 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
                 "--active, --cut and --link-radius apply to it",
             )
         robot = load_urdf(args.urdf_file)
-        changes = {"cut": args.cut, "link_radius": link_radius}
+        changes = {"cut": args.cut, "link_radius": link_radius, **mass}
         changes = {name: value for name, value in changes.items() if value is not None}
         if changes:
             robot = robot.replace(**changes)
@@ -116,14 +126,78 @@ def _robot_from_args(args: argparse.Namespace) -> KnotManipulator:
         from ..knots import catalog
 
         return KnotManipulator(
-            catalog.get(args.knot), active=args.active, cut=args.cut, link_radius=link_radius
+            catalog.get(args.knot),
+            active=args.active,
+            cut=args.cut,
+            link_radius=link_radius,
+            **mass,  # type: ignore[arg-type]
         )
     a, b, c = (
         PAPER_DIMENSIONS[name] if getattr(args, name) is None else getattr(args, name)
         for name in "abc"
     )
     return KnotManipulator(
-        trefoil(a, b, c), active=args.active, cut=args.cut, link_radius=link_radius
+        trefoil(a, b, c),
+        active=args.active,
+        cut=args.cut,
+        link_radius=link_radius,
+        **mass,  # type: ignore[arg-type]
+    )
+
+
+#: The mass options: (option, constructor keyword, whether 0 is allowed, what it is).
+MASS_OPTIONS = (
+    ("--length-unit", "length_unit", False, "metres per knot unit"),
+    ("--density", "density", False, "a stick density [kg/m^3]"),
+    ("--joint-mass", "joint_masses", True, "a mass [kg] at every joint"),
+    ("--payload", "payload", True, "a payload mass [kg]"),
+)
+
+
+def _mass_options(args: argparse.Namespace) -> dict[str, float]:
+    """The constructor's mass keywords from the mass options given, each checked."""
+    mass: dict[str, float] = {}
+    for option, keyword, zero, what in MASS_OPTIONS:
+        value = getattr(args, option[2:].replace("-", "_"), None)
+        if value is None:
+            continue
+        if not (math.isfinite(value) and (value >= 0 if zero else value > 0)):
+            bound = ">= 0" if zero else "> 0"
+            raise InputError(option, value, f"{what}, finite and {bound}")
+        mass[keyword] = float(value)
+    return mass
+
+
+def _add_mass_options(parser: argparse.ArgumentParser) -> None:
+    from ..model.mass import DEFAULT_DENSITY, DEFAULT_LENGTH_UNIT
+
+    parser.add_argument(
+        "--length-unit",
+        type=float,
+        default=None,
+        metavar="M",
+        help=f"metres per knot unit (default {DEFAULT_LENGTH_UNIT:g}: 1 unit = 1 mm)",
+    )
+    parser.add_argument(
+        "--density",
+        type=float,
+        default=None,
+        metavar="KG/M3",
+        help=f"stick density [kg/m^3] (default {DEFAULT_DENSITY:g}, aluminium)",
+    )
+    parser.add_argument(
+        "--joint-mass",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="a point mass at every joint [kg], e.g. actuators (default 0)",
+    )
+    parser.add_argument(
+        "--payload",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="a point mass at the middle of the end-effector link's stick [kg] (default 0)",
     )
 
 
@@ -686,6 +760,243 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _vector_text(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in values) + ")"
+
+
+def _gravity_text(gravity: Sequence[float] | None) -> str:
+    from ..analysis.dynamics import DEFAULT_GRAVITY
+
+    return _vector_text(DEFAULT_GRAVITY if gravity is None else gravity) + " m/s^2"
+
+
+def _mass_text(robot: KnotManipulator) -> str:
+    """One line on what the robot weighs and in which units it is measured."""
+    props = robot.mass_properties()
+    mass = robot.loop.mass
+    text = (
+        f"{props.total:.6g} kg ({props.moving:.6g} kg moving; density "
+        f"{mass.density:g} kg/m^3, 1 unit = {mass.length_unit:g} m"
+    )
+    if props.joint_masses.any():
+        text += f", joint masses {props.joint_masses.sum():.6g} kg in all"
+    if props.payload:
+        text += f", payload {props.payload:g} kg"
+    return text + ")"
+
+
+def _closed_start(
+    robot: KnotManipulator, args: argparse.Namespace, prog: str
+) -> tuple[np.ndarray | None, str] | int:
+    """The configuration --q or --angles name (None: home) and how it was given.
+
+    ``--angles`` closes the loop on the branch of home; if no closed
+    configuration is reached there, the stop is printed and EXIT_STOPPED returned.
+    """
+    if args.q is not None:
+        return np.asarray(args.q, dtype=float), "the configuration --q"
+    if args.angles is None:
+        return None, "home"
+    count = len(robot.active_indices)
+    if len(args.angles) != count:
+        raise InputError(
+            "--angles",
+            " ".join(f"{x:g}" for x in args.angles),
+            f"{count} active joint angles [rad], for {robot.active}",
+        )
+    try:
+        q = robot.solve_closure(args.angles)
+    except BranchError as exc:
+        if exc.stop is None:  # a line too long to track: a usage error
+            raise
+        print(f"{prog}: --angles: {exc}", file=sys.stderr)
+        return EXIT_STOPPED
+    angles = ", ".join(f"{x:g}" for x in args.angles)
+    return q, f"active angles ({angles}) rad closed on the branch of home"
+
+
+def cmd_torques(args: argparse.Namespace) -> int:
+    """Print the gravity torques that hold a closed configuration still."""
+    robot = _robot_from_args(args)
+    start = _closed_start(robot, args, "lkm torques")
+    if isinstance(start, int):
+        return start
+    q, where = start
+    torques = robot.gravity_torques(q, args.gravity)
+    print(f"{robot.knot.name or 'lattice knot'}, active {robot.active}, {_mass_text(robot)}")
+    print(f"gravity {_gravity_text(args.gravity)}; at {where}")
+    print("torques that hold it still (about each joint's home axis):")
+    shown = _cleaned(torques)
+    labels = [robot.labels[i] for i in robot.active_indices]
+    for label, value in zip(labels, shown, strict=True):
+        print(f"  {label}  {value:+.6g} N m")
+    k = int(np.argmax(np.abs(shown)))
+    print(f"largest: {abs(shown[k]):.6g} N m at joint {labels[k]}")
+    return 0
+
+
+#: Formats of lkm simulate -o, by the file's suffix.
+SIMULATION_SUFFIXES = (".csv", ".json")
+#: Most steps (duration / dt) lkm simulate takes (each row holds ~300 bytes).
+MAX_STEPS = 1_000_000
+
+
+def _simulation_text(robot: KnotManipulator, sim: Simulation, suffix: str, stop: str) -> str:
+    """The trajectory as CSV (time, angles by label, energies) or JSON."""
+    energy = sim.energy
+    if suffix == ".json":
+        document = {
+            "labels": list(robot.labels),
+            "active": robot.active,
+            "dt": sim.dt,
+            "method": sim.method,
+            "times": sim.times.tolist(),
+            "configurations": sim.configurations.tolist(),
+            "velocities": sim.velocities.tolist(),
+            "torques": sim.torques.tolist(),
+            "kinetic": sim.kinetic.tolist(),
+            "potential": sim.potential.tolist(),
+            "energy": energy.tolist(),
+            "closure": sim.closure.tolist(),
+            "chart_switches": sim.chart_switches,
+            "stopped": stop or None,
+        }
+        return json.dumps(document) + "\n"
+    out = io.StringIO()
+    out.write(",".join(["time", *robot.labels, "kinetic", "potential", "energy"]) + "\n")
+    for t, q, kinetic, potential, total in zip(
+        sim.times, sim.configurations, sim.kinetic, sim.potential, energy, strict=True
+    ):
+        cells = [float(t), *(float(x) for x in q), float(kinetic), float(potential), float(total)]
+        out.write(",".join(repr(x) for x in cells) + "\n")
+    return out.getvalue()
+
+
+def _simulation_summary(sim: Simulation, wall: float, torque: bool) -> list[str]:
+    steps = len(sim) - 1
+    energy = sim.energy
+    start, end = float(energy[0]), float(energy[-1])
+    drift = end - start
+    scale = abs(start) if start else 1.0
+    largest = float(np.abs(energy - start).max())
+    switches = (
+        "1 chart switch" if sim.chart_switches == 1 else f"{sim.chart_switches} chart switches"
+    )
+    lines = [
+        f"simulated {float(sim.times[-1]):g} s in {steps} steps of {sim.dt:g} s "
+        f"({sim.method.upper()}), {wall:.3g} s wall time "
+        f"({1e3 * wall / max(steps, 1):.3g} ms a step)",
+        f"energy {start:.9g} J at the start, {end:.9g} J at the end: drift {drift:.3g} J "
+        f"(relative {drift / scale:.3g})",
+        f"largest |E - E_start| {largest:.3g} J; largest closure error "
+        f"{float(sim.closure.max()):.3g} (normalised); {switches} (integration coordinates)",
+    ]
+    if torque:
+        lines[1] += "; torques applied, so the energy changes by their work"
+    return lines
+
+
+def _check_simulation_times(duration: float, dt: float) -> int:
+    """The number of steps of a simulation, after checking --duration and --dt."""
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError("--duration", duration, "a positive finite time [s]")
+    if not (math.isfinite(dt) and dt > 0):
+        raise InputError("--dt", dt, "a positive finite time step [s]")
+    if dt > duration:
+        raise InputError("--dt", dt, f"a time step no longer than --duration {duration:g} s")
+    steps = round(duration / dt)
+    if steps > MAX_STEPS:
+        raise InputError(
+            "--duration", duration, f"at most {MAX_STEPS} steps of --dt {dt:g} s (got {steps})"
+        )
+    return steps
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Simulate the closed loop, print a summary, write the trajectory."""
+    if args.output is not None:
+        check_suffix(args.output, SIMULATION_SUFFIXES, "-o")
+        check_writable(args.output, "-o")
+    steps = _check_simulation_times(args.duration, args.dt)
+    robot = _robot_from_args(args)
+    start = _closed_start(robot, args, "lkm simulate")
+    if isinstance(start, int):
+        return start
+    q0, where = start
+    bar = None if args.no_progress or steps < PROGRESS_ROWS else ProgressBar("simulating")
+    done = [0]
+
+    def progress(step: int, total: int) -> None:
+        done[0] = step
+        if bar is not None:
+            bar(step, total)
+
+    stop = ""
+    began = time.perf_counter()
+    try:
+        sim = robot.simulate(
+            q0,
+            args.rates,
+            args.torque,
+            args.duration,
+            args.dt,
+            gravity=args.gravity,
+            check_interference=not args.no_interference,
+            progress=progress,
+        )
+        status = 0
+    except SimulationError as exc:
+        sim, status = cast("Simulation", exc.simulation), EXIT_STOPPED
+        stop = f"stopped at t = {exc.time:.6g} s: {exc.reason.value}: {exc.detail}"
+    except KeyboardInterrupt:
+        if bar is not None and 0 < done[0] < steps:
+            print(file=sys.stderr)
+        print(
+            f"lkm simulate: {interrupt_words()} after {done[0]} of {steps} steps "
+            "(a simulation interrupted keeps nothing: nothing written)",
+            file=sys.stderr,
+        )
+        return interrupt_status()
+    wall = time.perf_counter() - began
+    if stop:
+        if bar is not None and 0 < done[0] < steps:
+            print(file=sys.stderr)
+        print(f"lkm simulate: {stop}", file=sys.stderr)
+    print(f"{robot.knot.name or 'lattice knot'}, active {robot.active}, {_mass_text(robot)}")
+    torque = args.torque is not None and any(args.torque)
+    load = f"constant torques {_vector_text(args.torque)} N m" if torque else "unactuated"
+    rates = "at rest" if args.rates is None else f"active rates {_vector_text(args.rates)} rad/s"
+    print(f"from {where}, {rates}; {load}; gravity {_gravity_text(args.gravity)}")
+    for line in _simulation_summary(sim, wall, torque):
+        print(line)
+    if args.output is not None:
+        suffix = Path(args.output).suffix.lower()
+        write_text(args.output, _simulation_text(robot, sim, suffix, stop), "-o")
+        what = "the states up to the stop" if stop else "the trajectory"
+        print(f"wrote {len(sim)} rows ({what}) to {args.output}")
+    return status
+
+
+def cmd_mjcf(args: argparse.Namespace) -> int:
+    """Write the MJCF of the closed loop to a file or stdout."""
+    if args.output not in (None, "-"):
+        check_suffix(args.output, (".xml",), "-o")
+        check_writable(args.output, "-o")
+    if not (math.isfinite(args.timestep) and args.timestep > 0):
+        raise InputError("--timestep", args.timestep, "a positive finite time step [s]")
+    robot = _robot_from_args(args)
+    text = robot.to_mjcf(timestep=args.timestep, gravity=args.gravity, integrator=args.integrator)
+    if args.output in (None, "-"):
+        sys.stdout.write(text)
+    else:
+        write_text(args.output, text, "-o")
+        print(
+            f"wrote {args.output} (MuJoCo, SI: {robot.n} joints, the loop closed by a weld at "
+            f"{robot.cut}, active {robot.active}; {args.integrator}, timestep {args.timestep:g} s)"
+        )
+    return 0
+
+
 def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--zmq-url", default=None, help="use a running meshcat-server")
     parser.add_argument("--host", default="127.0.0.1", help="address the server listens on")
@@ -698,6 +1009,36 @@ def _add_viewer_options(parser: argparse.ArgumentParser) -> None:
         nargs="+",
         default=None,
         help="draw the end-effector screw axis for these active rates",
+    )
+
+
+def _add_start_options(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument(
+        "--q",
+        type=float,
+        nargs="+",
+        default=None,
+        help="a closed configuration, loop order [rad] (default home)",
+    )
+    group.add_argument(
+        "--angles",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="A",
+        help="active joint angles [rad]: the loop closed on the branch of home",
+    )
+
+
+def _add_gravity_option(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--gravity",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("GX", "GY", "GZ"),
+        help="gravity in the fixed frame [m/s^2] (default 0 0 -9.81)",
     )
 
 
@@ -722,6 +1063,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_knot_options(urdf)
     urdf.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
     urdf.add_argument("-o", "--output", default=None, help="output file (default: stdout)")
+    _add_mass_options(urdf)
     urdf.set_defaults(func=cmd_urdf)
 
     solve_p = sub.add_parser("solve", help="close the loop for given active angles")
@@ -834,4 +1176,68 @@ def build_parser() -> argparse.ArgumentParser:
     info = sub.add_parser("info", help="mobility, loop Jacobian and admissible active sets")
     _add_knot_options(info)
     info.set_defaults(func=cmd_info)
+
+    torques = sub.add_parser(
+        "torques", help="gravity torques that hold a closed configuration still [N m]"
+    )
+    _add_start_options(torques)
+    _add_gravity_option(torques)
+    _add_mass_options(torques)
+    _add_knot_options(torques)
+    torques.set_defaults(func=cmd_torques)
+
+    sim = sub.add_parser("simulate", help="forward dynamics of the closed loop (RK4)")
+    sim.add_argument(
+        "--duration", type=float, required=True, metavar="T", help="simulated time [s]"
+    )
+    sim.add_argument(
+        "--dt", type=float, default=1e-3, metavar="DT", help="integration step [s] (default 0.001)"
+    )
+    _add_start_options(sim)
+    sim.add_argument(
+        "--rates",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="R",
+        help="active joint rates at the start [rad/s] (default rest)",
+    )
+    sim.add_argument(
+        "--torque",
+        type=float,
+        nargs="+",
+        default=None,
+        metavar="T",
+        help="constant active joint torques [N m] (default none: the loop falls)",
+    )
+    _add_gravity_option(sim)
+    sim.add_argument(
+        "--no-interference", action="store_true", help="do not stop before links touch"
+    )
+    sim.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="write the trajectory here: .csv (time, angles, energies) or .json (everything)",
+    )
+    sim.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_mass_options(sim)
+    _add_knot_options(sim)
+    sim.set_defaults(func=cmd_simulate)
+
+    from ..model.mjcf import INTEGRATORS
+
+    mjcf = sub.add_parser("mjcf", help="write the MJCF of the closed loop for MuJoCo (SI)")
+    mjcf.add_argument("-o", "--output", default=None, help="output .xml file (default: stdout)")
+    mjcf.add_argument(
+        "--timestep", type=float, default=1e-3, metavar="DT", help="MuJoCo's time step [s]"
+    )
+    mjcf.add_argument(
+        "--integrator", choices=INTEGRATORS, default="RK4", help="MuJoCo's integrator"
+    )
+    _add_gravity_option(mjcf)
+    mjcf.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
+    _add_mass_options(mjcf)
+    _add_knot_options(mjcf)
+    mjcf.set_defaults(func=cmd_mjcf)
     return parser

@@ -9,7 +9,8 @@ Exit status:
 2      usage: a bad argument, input file or output path
 3      tracking stopped before a singularity, an interference or a joint
        limit (``lkm track``: the rows reached are written; ``lkm solve``:
-       no closed configuration on the branch, where the line stopped)
+       no closed configuration on the branch, where the line stopped;
+       ``lkm simulate``: the states simulated are summarised and written)
 130    interrupted by Ctrl-C (SIGINT); what was finished is kept (the rows
        tracked, the samples drawn: written or summarised)
 141    the output pipe was closed by its reader (``lkm track | head``)

@@ -48,6 +48,7 @@ from ..files import atomic_path
 from ..inputs import as_real_array
 
 if TYPE_CHECKING:
+    from ..analysis.dynamics import Simulation
     from ..analysis.modes import ModeSet
     from ..manipulator import KnotManipulator
     from ..screws import Twist
@@ -627,28 +628,81 @@ class Viewer:
         self.set_camera(VIEW_FROM, CAMERA_DISTANCE * (1.0 + 0.8 * spacing * reach))
         return paths
 
-    def play(self, path: ArrayLike, fps: float = 30.0, live: bool = False) -> None:
-        """Animate a (T, n) path of configurations (loop order).
+    def play(
+        self,
+        configurations: ArrayLike | Simulation,
+        fps: float = 30.0,
+        live: bool = False,
+        *,
+        dt: float | None = None,
+        times: ArrayLike | None = None,
+    ) -> NDArray[np.intp]:
+        """Animate a (T, n) sequence of closed configurations (loop order) at ``fps``.
 
-        By default the whole path is sent as a Meshcat animation, which the
+        Without ``dt`` or ``times`` every row is a frame, shown ``1 / fps`` s
+        after the one before (a tracked path). With the rows' times, given as
+        ``times`` ((T,) increasing [s]) or as a step ``dt`` (row k at k dt), the
+        motion plays in real time: the frames are taken at 0, 1/fps, 2/fps, ...
+        up to the last time, each the row nearest that time, and the last row
+        if no frame fell on it (a simulation at dt = 1 ms played at 30 fps
+        shows every 33rd row; a row is repeated if the rows are further apart
+        than a frame). A
+        :class:`~lkm_pin.analysis.dynamics.Simulation` may be passed as it is:
+        its configurations are played at its own times.
+
+        By default the frames are sent as one Meshcat animation, which the
         browser plays with its own controls (Animations > play, time scale,
-        loop). With ``live=True`` the configurations are shown one by one from
-        Python at ``fps``.
+        loop). With ``live=True`` they are shown one by one from Python, one
+        every ``1 / fps`` s. Either way the scene ends on the last row.
+
+        Returns:
+            The row index shown at each frame.
+
+        Raises:
+            InputError: For a sequence that is not (T, n) finite numbers, a
+                frame that does not close the loop, an fps that is not a
+                positive finite number, a ``dt`` that is not a positive finite
+                step, ``times`` that are not T finite increasing numbers, or
+                both ``dt`` and ``times``.
         """
-        Q = as_real_array(path)
+        if hasattr(configurations, "configurations") and hasattr(configurations, "times"):
+            if dt is not None or times is not None:
+                raise InputError(
+                    "dt, times", (dt, times), "none with a Simulation (it has its own times)"
+                )
+            times = np.asarray(configurations.times, dtype=float)
+            configurations = configurations.configurations
+        Q = as_real_array(configurations)
         if Q.ndim != 2 or Q.shape[1] != self.robot.n or not np.isfinite(Q).all() or len(Q) < 1:
             raise InputError(
-                "path",
-                getattr(Q, "shape", path),
+                "configurations",
+                getattr(Q, "shape", configurations),
                 f"a (T, {self.robot.n}) array of finite configurations",
             )
-        if not (math.isfinite(fps) and fps > 0):
-            raise InputError("fps", fps, "a positive frame rate")
+        if isinstance(fps, bool) or not (
+            isinstance(fps, (int, float, np.integer, np.floating)) and 0 < fps < math.inf
+        ):
+            raise InputError("fps", fps, "a positive finite frame rate [frames/s]")
+        rows = _frame_rows(len(Q), float(fps), dt, times)
+        from ..model import CLOSURE_TOLERANCE
+
+        for row in np.unique(rows):
+            error = self.robot.closure_error_norm(Q[row])
+            if not error <= CLOSURE_TOLERANCE:
+                raise InputError(
+                    f"configurations[{row}]",
+                    np.round(Q[row], 6).tolist(),
+                    f"a closed configuration (its closure error is {error:.3g} > "
+                    f"{CLOSURE_TOLERANCE:g})",
+                )
         if live:
-            for q in Q:
-                self.show(q)
-                time.sleep(1.0 / fps)
-            return
+            start = time.monotonic()
+            for frame, row in enumerate(rows):
+                delay = start + frame / fps - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                self.show(Q[row])
+            return rows
         animation = meshcat.animation.Animation(default_framerate=fps)
         model, data = self.robot.model, self.visualizer.data
         geometry, geometry_data = self.visual_model, self.visualizer.visual_data
@@ -656,16 +710,17 @@ class Viewer:
             self.visualizer.getViewerNodeName(g, pin.GeometryType.VISUAL)
             for g in geometry.geometryObjects
         ]
-        for index, q in enumerate(Q):
-            extras = self._extras(q)  # runs forward kinematics on the viewer's data
+        for frame, row in enumerate(rows):
+            extras = self._extras(Q[row])  # runs forward kinematics on the viewer's data
             pin.updateGeometryPlacements(model, data, geometry, geometry_data)
-            with animation.at_frame(self.meshcat, index) as frame:
+            with animation.at_frame(self.meshcat, frame) as node_frame:
                 for node, placement in zip(nodes, geometry_data.oMg, strict=True):
-                    frame[node].set_transform(placement.homogeneous)
+                    node_frame[node].set_transform(placement.homogeneous)
                 for node, T in extras.items():
-                    frame[node].set_transform(T)
+                    node_frame[node].set_transform(T)
         self.meshcat.set_animation(animation, play=True, repetitions=1)
-        self.show(Q[-1])
+        self.show(Q[rows[-1]])
+        return rows
 
     # ------------------------------------------------------------------ server
 
@@ -698,6 +753,45 @@ class Viewer:
 
     def __repr__(self) -> str:
         return f"Viewer(url={self.url!r}, owns_server={self.owns_server})"
+
+
+def _frame_rows(
+    count: int, fps: float, dt: float | None, times: ArrayLike | None
+) -> NDArray[np.intp]:
+    """The row shown at each frame of a playback at fps (see :meth:`Viewer.play`)."""
+    if dt is not None and times is not None:
+        raise InputError("dt, times", (dt, times), "one of dt and times, not both")
+    if dt is None and times is None:
+        return np.arange(count)
+    if dt is not None:
+        if isinstance(dt, bool) or not (
+            isinstance(dt, (int, float, np.integer, np.floating)) and 0 < dt < math.inf
+        ):
+            raise InputError("dt", dt, "a positive finite time step [s] between the rows")
+        t = np.arange(count) * float(dt)
+    else:
+        t = as_real_array(times)
+        if (
+            t.shape != (count,)
+            or not np.isfinite(t).all()
+            or (count > 1 and not (np.diff(t) > 0).all())
+        ):
+            raise InputError(
+                "times",
+                getattr(t, "shape", times),
+                f"{count} finite increasing times [s], one per configuration",
+            )
+    span = float(t[-1] - t[0]) * fps
+    frames = math.floor(span + 1e-9 * max(1.0, span)) + 1
+    if count == 1:
+        return np.zeros(frames, dtype=np.intp)
+    wanted = t[0] + np.arange(frames) / fps
+    right = np.clip(np.searchsorted(t, wanted), 1, count - 1)
+    left = right - 1
+    rows = np.where(wanted - t[left] <= t[right] - wanted, left, right)
+    if rows[-1] != count - 1:  # the motion's end, a frame early
+        rows = np.append(rows, count - 1)
+    return np.asarray(rows, dtype=np.intp)
 
 
 def _current_axis(robot: KnotManipulator, data: pin.Data, i: int) -> NDArray[np.float64]:
