@@ -9,15 +9,16 @@ On the paper's trefoil (default mass model: aluminium sticks of radius 2.5,
   as in bench_engine.py);
 * one constrained forward-dynamics step of the package: the time of
   ``robot.simulate(q0, duration=N * dt, dt=dt)`` divided by N (dt = 1 ms,
-  N = 50, q0 the closed configuration of actives 0.05 rad, from rest,
+  N = 100, q0 the closed configuration of actives 0.05 rad, from rest,
   unactuated), without and with interference checks (the loop falls into an
-  interference after about 0.15 s, so the runs are short). A step is four
-  RK4 stages, each a closure Newton solve, the joint rates and
-  ``constraintDynamics`` called from Python, plus the step's final closure
-  and rates and the row's energies;
-* the parts of a step on their own: the engine's closure solve warm-started
-  from a nearby stage, its joint rates, and Pinocchio's ``constraintDynamics``
-  on the package's SI model;
+  interference after about 0.15 s, so the runs are short). A step runs in the
+  engine: four ``constraintDynamics`` (RK4 on all joints), one closure Newton
+  solve and the joint rates (the projection onto the closed set), the row's
+  energies and, when checked, the clearance;
+* the parts of a step on their own, each one call from Python: the engine's
+  accelerations (``constraintDynamics`` on its SI model), Pinocchio's
+  ``constraintDynamics`` from Python, the engine's closure solve from a
+  nearby configuration and its joint rates;
 * one inverse-dynamics row: ``robot.inverse_dynamics(Q, dt)`` over the tracked
   demonstration loop (200 rows) divided by the rows, and
   ``robot.gravity_torques(q)`` per call;
@@ -97,7 +98,7 @@ def median_of(fn: Callable[[], float], repeat: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--steps", type=int, default=50)
+    parser.add_argument("--steps", type=int, default=100)
     args = parser.parse_args()
     n_steps = args.steps
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="ABCJKL")
@@ -129,9 +130,14 @@ def main() -> None:
     x_b = q_b[cols].copy()
     va_b = v_b[cols].copy()
     dyn = dynamics_model(robot.loop)
-    qp, vp, tp = robot.loop.to_pinocchio(q_b), dyn.tangent(v_b), np.zeros(dyn.model.nv)
+    zero = np.zeros(robot.n)
+    qp = robot.loop.to_pinocchio(q_b)
+    vp = np.zeros(dyn.model.nv)
+    vp[robot.loop.idx_v] = v_b
+    tp = np.zeros(dyn.model.nv)
     cdata = dyn.model.createData()
-    cmodels = dyn.constraints
+    cmodels = pin.StdVec_RigidConstraintModel()
+    cmodels.append(dyn.constraint)
     cdatas = pin.StdVec_RigidConstraintData()
     cdatas.append(dyn.constraint.createData())
     pin.initConstraintDynamics(dyn.model, cdata, cmodels, cdatas)
@@ -154,11 +160,14 @@ def main() -> None:
             "unit (one Newton iteration's Pinocchio calls)": u,
             f"simulate step, no interference ({n_steps} steps)": median_of(step(False), 7),
             f"simulate step, interference checked ({n_steps} steps)": median_of(step(True), 7),
-            "  engine.solve from the previous stage": median_time(
+            "  engine.accelerations (constraintDynamics in C++)": median_time(
+                lambda: engine.accelerations(dyn.compiled, q_b, v_b, zero), 2000
+            ),
+            "  pin.constraintDynamics from Python": median_time(constraint_dynamics, 2000),
+            "  engine.solve from the previous row": median_time(
                 lambda: engine.solve(x_b, q_a, 20), 2000
             ),
             "  engine.joint_rates": median_time(lambda: engine.joint_rates(q_b, va_b), 2000),
-            "  pin.constraintDynamics alone": median_time(constraint_dynamics, 2000),
             "inverse_dynamics row (200-row demo loop)": median_of(id_row, 7),
             "gravity_torques": median_time(lambda: robot.gravity_torques(q_b), 500),
         }
@@ -204,9 +213,8 @@ def main() -> None:
         f"{'met' if id_ratio <= 2.0 else 'NOT met'}"
     )
     print(
-        "note: a package step is 4 RK4 stages, each a closure Newton solve, the joint "
-        "rates and constraintDynamics called from Python (5 solves, 5 rates, 4 "
-        "constraintDynamics per step, plus the row's energies and closure norm)"
+        "note: a package step runs in the engine: 4 constraintDynamics (RK4 on all joints), "
+        "1 closure Newton solve and the joint rates (the projection), the row's energies"
     )
 
 

@@ -39,7 +39,9 @@ class Oracle:
             model.jointPlacements[j] = pin.SE3(M.rotation, u * M.translation)
         for j in range(model.njoints):
             inertia = model.inertias[j]
-            model.inertias[j] = pin.Inertia(inertia.mass, u * inertia.lever, u * u * inertia.inertia)
+            model.inertias[j] = pin.Inertia(
+                inertia.mass, u * inertia.lever, u * u * inertia.inertia
+            )
         model.gravity = pin.Motion(np.r_[gravity, 0.0, 0.0, 0.0])
         weld = loop.weld
         self.constraint = pin.RigidConstraintModel(
@@ -59,6 +61,7 @@ class Oracle:
         pin.initConstraintDynamics(model, self.data, self.models, self.datas)
 
     def v(self, rates):
+        """Loop-order rates in Pinocchio's velocity order."""
         out = np.zeros(self.model.nv)
         out[self.loop.idx_v] = rates
         return out
@@ -78,11 +81,13 @@ class Oracle:
         return a[self.loop.idx_v], self.data.lambda_c.copy()
 
     def energy(self, q, v):
+        """Kinetic plus potential energy [J]."""
         q_pin = self.loop.to_pinocchio(q)
         kinetic = pin.computeKineticEnergy(self.model, self.data, q_pin, self.v(v))
         return kinetic + pin.computePotentialEnergy(self.model, self.data, q_pin)
 
     def potential(self, q):
+        """Potential energy [J]."""
         return pin.computePotentialEnergy(self.model, self.data, self.loop.to_pinocchio(q))
 
 
@@ -116,7 +121,12 @@ def test_mass_properties_are_the_sticks_joint_masses_and_payload_summed_by_hand(
     masses = np.linspace(0.01, 0.12, 12)
     point = (60.0, -50.0, -50.0)  # on stick FG, the end-effector link
     robot = lkm_pin.KnotManipulator(
-        knot, length_unit=2e-3, density=7800.0, joint_masses=masses, payload=0.05, payload_point=point
+        knot,
+        length_unit=2e-3,
+        density=7800.0,
+        joint_masses=masses,
+        payload=0.05,
+        payload_point=point,
     )
     u, r = 2e-3, robot.link_radius * 2e-3
     sticks = [7800.0 * math.pi * r * r * length * u for length in knot.link_lengths]
@@ -265,7 +275,7 @@ def smooth_path(robot, seconds=1.0, dt=1e-3):
 def test_virtual_work_balances_the_energy_along_a_path(robot, oracle):
     """tau_a . qdot_a = d(T + U)/dt along a tracked path, the torques from rows dt apart."""
     dt = 1e-3
-    t, Q = smooth_path(robot, dt=dt)
+    _, Q = smooth_path(robot, dt=dt)
     result = robot.inverse_dynamics(Q, dt)
     active = list(robot.active_indices)
     power = (result.torques * result.rates[:, active]).sum(axis=1)
@@ -276,7 +286,7 @@ def test_virtual_work_balances_the_energy_along_a_path(robot, oracle):
     scale = np.abs(power).max()
     assert np.abs(power[inner] - rate[inner]).max() <= 1e-4 * scale
     # The torques converge at second order as the rows get closer.
-    t2, Q2 = smooth_path(robot, dt=dt / 2)
+    _, Q2 = smooth_path(robot, dt=dt / 2)
     finer = robot.inverse_dynamics(Q2, dt / 2).torques[::2]
     error = np.abs(result.torques[5:-5] - finer[5:-5]).max()
     assert error <= 1e-4 * np.abs(finer).max()
@@ -324,7 +334,10 @@ def test_free_fall_conserves_energy_over_ten_seconds(robot, oracle, moved):
     """Undamped and unactuated, links passing through each other: |E - E0| < 1e-6 |E0|."""
     sim = robot.simulate(moved, duration=10.0, dt=2.5e-4, check_interference=False)
     energy = np.array(
-        [oracle.energy(q, v) for q, v in zip(sim.configurations[::40], sim.velocities[::40], strict=True)]
+        [
+            oracle.energy(q, v)
+            for q, v in zip(sim.configurations[::40], sim.velocities[::40], strict=True)
+        ]
     )
     assert sim.times[-1] == pytest.approx(10.0)
     assert np.abs(energy - energy[0]).max() < 1e-6 * abs(energy[0])
@@ -394,6 +407,8 @@ def test_a_simulation_must_start_closed(robot):
 
 def test_the_public_module_takes_the_robot(robot, moved):
     sim = lkm_pin.dynamics.simulate(robot, moved, duration=0.01)
-    np.testing.assert_array_equal(sim.configurations, robot.simulate(moved, duration=0.01).configurations)
+    np.testing.assert_array_equal(
+        sim.configurations, robot.simulate(moved, duration=0.01).configurations
+    )
     with pytest.raises(InputError, match="KnotManipulator"):
         lkm_pin.dynamics.simulate("robot")

@@ -34,22 +34,34 @@ work of the tree's forces along the loop's motions. At rest,
 are :math:`S^T g = \partial U / \partial q_a`, U the potential energy along the
 closed configurations. J_p must be invertible (the active set regular at q).
 
-**Simulation** integrates the loop's n - 6 = 6 degrees of freedom in the
-active coordinates, state (q_a, qdot_a), with the classical fourth-order
-Runge-Kutta method at a fixed step. Each stage closes the loop with the closure
-engine's Newton solve (passives warm-started from the previous stage, to the
-engine's tolerance 1e-10), takes the passive rates from S, and gets the
-accelerations from Pinocchio's ``constraintDynamics`` (the KKT system of the
-equations above, proximal settings 1e-12). Every state is so a closed
-configuration with velocities tangent to the loop: the closure drift is the
+**Simulation** integrates the equations above for all n joints, (q, qdot),
+with the classical fourth-order Runge-Kutta method at a fixed step, in the
+compiled engine (``dynamics.hpp``): the accelerations are Pinocchio's
+``constraintDynamics`` (the KKT system of the equations, with
+:math:`J_c \ddot q = -\dot J_c \dot q`, proximal settings 1e-12) under the
+active torques, evaluated at each stage (a continuous-time torque law). The
+equations are an ODE off the closed set as well, and keep :math:`J_c \dot q`
+constant, so a step's end leaves the closed set by the integration error
+only, O(h^5); it is projected back: the passive joints of a chart (below) are
+closed by the closure engine's Newton solve from the step's own angles (one
+iteration, to the engine's tolerance 1e-10) and all rates are recomputed from
+the chart's independent ones (Eq. 10). Every state recorded is so a closed
+configuration with rates tangent to the loop: the closure error is the
 solver's tolerance at every step and does not accumulate, which a stabilised
-constraint (Baumgarte) only bounds, and which removes the constraint's
-stiffness from the step-size choice. The torque function is evaluated at each
-stage (a continuous-time law). Before each step is accepted it is checked for
-a singular J_p (sigma_min / sigma_max of the length-normalised J_p below the
-tracker's 1e-4), joint limits and, optionally, interference, which stop the
-simulation with :class:`~lkm_pin.errors.SimulationError` holding what was
-simulated up to there.
+constraint (Baumgarte) would only bound, and the constraint adds no stiffness
+to the choice of step.
+
+The chart is a choice of n - 6 independent joints whose complement J_p is
+regular: it starts as the actuation's active set, and when sigma_min /
+sigma_max of the chart's length-normalised J_p falls below :data:`CHART_SWITCH`
+the projection switches to the chart :func:`independent_joints` picks at that
+state. The motion does not depend on the chart; the
+actuation's own singularities are where its actuators lose control, not where
+the free loop stops moving, so they do not stop a simulation. It stops, with
+:class:`~lkm_pin.errors.SimulationError` holding what was simulated, before a
+singularity of the loop itself (no chart with sigma above the tracker's 1e-4),
+a Newton solve that fails, a joint limit and, unless told otherwise, an
+interference (two non-adjacent capsules touching).
 """
 
 from __future__ import annotations
@@ -64,7 +76,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
 
-from ..engine import DEFAULT_SETTINGS, engine_for
+from ..engine import DEFAULT_SETTINGS, Dynamics, InverseRows, SimChunk, SimStatus, engine_for
 from ..errors import InputError, SimulationError, StopReason
 from ..inputs import as_real_array, check_configuration, check_configurations, check_flag
 from ..model import Actuation, LoopModel
@@ -77,7 +89,9 @@ DEFAULT_GRAVITY = (0.0, 0.0, -STANDARD_GRAVITY)
 SINGULAR_SIGMA = DEFAULT_SETTINGS.track_singular_tolerance
 #: sigma_min / sigma_max of the chart's J_p below which a step changes chart.
 CHART_SWITCH = 0.05
-#: Newton iterations allowed per stage of a simulation step (from the previous stage).
+#: Steps per call of the engine (progress is reported and Ctrl-C seen between calls).
+CHUNK_STEPS = 250
+#: Newton iterations allowed for a step's projection.
 STAGE_ITERATIONS = 20
 #: Pinocchio's proximal settings for constraintDynamics: accuracy, mu, iterations.
 PROXIMAL = (1e-12, 1e-10, 50)
@@ -157,10 +171,11 @@ def check_gravity(gravity: ArrayLike | None) -> NDArray[np.float64]:
 
 
 class DynamicsModel:
-    """The loop in SI for Pinocchio's dynamics: model, data, the weld as a constraint.
+    """The loop in SI for the engine's dynamics: the scaled model and the weld constraint.
 
-    One per loop model and gravity (:func:`dynamics_model`); it owns one
-    Pinocchio data, and a lock serialises the calls that use it.
+    One per loop model and gravity (:func:`dynamics_model`). ``compiled`` is the
+    engine's :class:`~lkm_pin.engine.Dynamics` (its own Pinocchio data, behind
+    a mutex); ``model`` and a data of its own give the energy of a start state.
     """
 
     def __init__(self, loop: LoopModel, gravity: NDArray[np.float64]) -> None:
@@ -187,56 +202,21 @@ class DynamicsModel:
             pin.SE3(weld.joint2_placement.rotation, weld.joint2_placement.translation * u),
             pin.ReferenceFrame.LOCAL,
         )
-        self.constraints = pin.StdVec_RigidConstraintModel()
-        self.constraints.append(self.constraint)
-        self.constraint_datas = pin.StdVec_RigidConstraintData()
-        self.constraint_datas.append(self.constraint.createData())
         self.loop = loop
         self.model = model
-        self.data = model.createData()
         self.gravity = gravity
-        self.settings = pin.ProximalSettings(*PROXIMAL)
-        pin.initConstraintDynamics(model, self.data, self.constraints, self.constraint_datas)
-        self.lock = threading.Lock()
+        self.compiled = Dynamics(model, self.constraint, *PROXIMAL)
+        self._data = model.createData()
+        self._lock = threading.Lock()
 
-    def tangent(self, values: NDArray[np.float64]) -> NDArray[np.float64]:
-        """A loop-order vector of joint rates (or torques) in Pinocchio's velocity order."""
-        out = np.zeros(self.model.nv)
-        out[self.loop.idx_v] = values
-        return out
-
-    def constraint_jacobian(self, q_pin: NDArray[np.float64]) -> NDArray[np.float64]:
-        """The weld's 6 x n constraint Jacobian [m, rad], columns in loop order (hold the lock)."""
-        pin.computeJointJacobians(self.model, self.data, q_pin)
-        cdata = self.constraint_datas[0]
-        self.constraint.calc(self.model, self.data, cdata)  # the weld frames at q_pin
-        jacobian = pin.getConstraintJacobian(self.model, self.data, self.constraint, cdata)
-        return jacobian[:, self.loop.idx_v]
-
-    def weld_rotation(self) -> NDArray[np.float64]:
-        """Rotation of the weld frame (on the ghost) in the fixed frame (after the Jacobian)."""
-        return np.array(self.constraint_datas[0].oMc1.rotation)
-
-    def accelerations(
-        self, q_pin: NDArray[np.float64], v_pin: NDArray[np.float64], tau_pin: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """Joint accelerations of the closed loop, loop order (hold the lock)."""
-        a = pin.constraintDynamics(
-            self.model,
-            self.data,
-            q_pin,
-            v_pin,
-            tau_pin,
-            self.constraints,
-            self.constraint_datas,
-            self.settings,
-        )
-        return a[self.loop.idx_v]
-
-    def energy(self, q_pin: NDArray[np.float64], v_pin: NDArray[np.float64]) -> tuple[float, float]:
-        """Kinetic and potential energy [J] (hold the lock); U = 0 for the fixed frame's origin."""
-        kinetic = pin.computeKineticEnergy(self.model, self.data, q_pin, v_pin)
-        potential = pin.computePotentialEnergy(self.model, self.data, q_pin)
+    def energy(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[float, float]:
+        """Kinetic and potential energy [J] of loop-order q, v (U = 0 at the fixed frame)."""
+        q_pin = self.loop.to_pinocchio(q)
+        v_pin = np.zeros(self.model.nv)
+        v_pin[self.loop.idx_v] = v
+        with self._lock:
+            kinetic = pin.computeKineticEnergy(self.model, self._data, q_pin, v_pin)
+            potential = pin.computePotentialEnergy(self.model, self._data, q_pin)
         return float(kinetic), float(potential)
 
 
@@ -273,14 +253,21 @@ def _closed_and_regular(loop: LoopModel, actuation: Actuation, q: NDArray[np.flo
     compute_joint_rates(loop, actuation, np.zeros(len(actuation.active)), q)
 
 
-def _reduce(
-    actuation: Actuation, jacobian: NDArray[np.float64], tau_id: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(tau_a, lambda) from the tree's inverse dynamics (see the module docstring)."""
-    Ja = jacobian[:, actuation.active_columns]
-    Jp = jacobian[:, actuation.passive_columns]
-    lam = np.asarray(np.linalg.solve(Jp.T, tau_id[actuation.passive_columns]), dtype=float)
-    return tau_id[actuation.active_columns] - Ja.T @ lam, lam
+def _rows(
+    loop: LoopModel,
+    actuation: Actuation,
+    dyn: DynamicsModel,
+    Q: NDArray[np.float64],
+    V: NDArray[np.float64],
+    A: NDArray[np.float64],
+) -> InverseRows:
+    """The engine's inverse-dynamics rows; the package's error for the first bad row."""
+    rows = engine_for(loop, actuation).inverse_rows(dyn.compiled, Q, V, A)
+    bad = np.flatnonzero(rows.status)
+    if len(bad):
+        _closed_and_regular(loop, actuation, Q[bad[0]])  # raises NotClosed or Singular
+        raise InputError("q", Q[bad[0]], "configurations at which the rates stay finite")
+    return rows
 
 
 def gravity_torques(
@@ -299,14 +286,10 @@ def gravity_torques(
         SingularActiveSetError: If J_p is singular at q.
     """
     angles = check_configuration(q, loop.labels)
-    _closed_and_regular(loop, actuation, angles)
     dyn = dynamics_model(loop, gravity)
-    q_pin = loop.to_pinocchio(angles)
-    with dyn.lock:
-        g = pin.computeGeneralizedGravity(dyn.model, dyn.data, q_pin)[loop.idx_v]
-        jacobian = dyn.constraint_jacobian(q_pin)
-    tau, _ = _reduce(actuation, jacobian, g)
-    return tau
+    zero = np.zeros((1, loop.n))
+    rows = _rows(loop, actuation, dyn, angles[None], zero, zero)
+    return np.asarray(rows.torques, dtype=float).reshape(-1)
 
 
 @dataclass(frozen=True)
@@ -318,8 +301,9 @@ class InverseDynamics:
         rates: (m, n) joint rates [rad/s].
         accelerations: (m, n) joint accelerations [rad/s^2].
         torques: (m, n - 6) active joint torques [N m], active order.
-        force: (m, 3) force the weld transmits to the ghost side [N], fixed frame.
-        moment: (m, 3) its moment about the weld point (the cut joint) [N m], fixed frame.
+        force: (m, 3) force the weld applies to the ghost side [N], fixed frame.
+        moment: (m, 3) its moment about the weld point (the cut joint) [N m], fixed frame
+            (the real side receives the opposite wrench).
     """
 
     configurations: NDArray[np.float64]
@@ -379,20 +363,16 @@ def inverse_dynamics(
                 "rates, accelerations", (V.shape, A.shape), f"arrays of the shape of q, {Q.shape}"
             )
     dyn = dynamics_model(loop, gravity)
+    rows = _rows(loop, actuation, dyn, Q, V, A)
     m = len(Q)
-    torques = np.empty((m, len(actuation.active)))
-    force = np.empty((m, 3))
-    moment = np.empty((m, 3))
-    for t in range(m):
-        _closed_and_regular(loop, actuation, Q[t])
-        q_pin = loop.to_pinocchio(Q[t])
-        with dyn.lock:
-            tau_id = pin.rnea(dyn.model, dyn.data, q_pin, dyn.tangent(V[t]), dyn.tangent(A[t]))
-            jacobian = dyn.constraint_jacobian(q_pin)
-            rotation = dyn.weld_rotation()
-        torques[t], lam = _reduce(actuation, jacobian, tau_id[loop.idx_v])
-        force[t], moment[t] = rotation @ lam[:3], rotation @ lam[3:]
-    return InverseDynamics(Q, V, A, torques, force, moment)
+    return InverseDynamics(  # eigenpy gives one-row matrices as vectors: shape them
+        Q,
+        V,
+        A,
+        np.reshape(rows.torques, (m, -1)),
+        np.reshape(rows.force, (m, 3)),
+        np.reshape(rows.moment, (m, 3)),
+    )
 
 
 # ---------------------------------------------------------------------- simulation
@@ -443,18 +423,6 @@ def _positive_time(name: str, value: object) -> float:
     return float(value)
 
 
-class _Stop(Exception):
-    def __init__(
-        self,
-        reason: StopReason,
-        detail: str,
-        sigma: float = math.nan,
-        links: tuple[str, str] | None = None,
-    ) -> None:
-        super().__init__(detail)
-        self.reason, self.detail, self.sigma, self.links = reason, detail, sigma, links
-
-
 def independent_joints(jacobian: NDArray[np.float64], scale: float, count: int) -> tuple[int, ...]:
     """The ``count`` joints to integrate in: the complement of a well-conditioned J_p.
 
@@ -474,131 +442,80 @@ def independent_joints(jacobian: NDArray[np.float64], scale: float, count: int) 
     return tuple(sorted(set(range(jacobian.shape[1])) - set(dependent)))[:count]
 
 
-class _Integrator:
-    """The closed loop's state and its RK4 step in independent joint coordinates.
+class _Part:
+    """A chunk's rows as arrays of their own shapes (eigenpy gives one row as a vector)."""
 
-    The coordinates are a chart: n - 6 joints whose complement J_p is regular.
-    A step starts in the actuation's active joints and keeps its chart while
-    sigma_min / sigma_max of that J_p stays above :data:`CHART_SWITCH`;
-    otherwise the step is taken in the chart :func:`independent_joints` picks.
-    The motion does not depend on the chart (each stage is a closed
-    configuration with rates tangent to the loop), only the integration error
-    does, and it grows as the chart's J_p nears singularity.
-    """
+    def __init__(self, chunk: SimChunk, n: int, count: int) -> None:
+        rows = chunk.rows
+        self.Q = np.reshape(chunk.Q, (rows, n))
+        self.V = np.reshape(chunk.V, (rows, n))
+        self.T = np.reshape(chunk.T, (rows, count))
+        self.kinetic = np.reshape(chunk.kinetic, (rows,))
+        self.potential = np.reshape(chunk.potential, (rows,))
+        self.closure = np.reshape(chunk.closure, (rows,))
 
-    def __init__(
-        self,
-        loop: LoopModel,
-        actuation: Actuation,
-        dyn: DynamicsModel,
-        torque: Callable[[float, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]],
-    ) -> None:
-        self.loop, self.actuation, self.dyn, self.torque = loop, actuation, dyn, torque
-        self.engine = engine_for(loop, actuation)
-        self.columns = actuation.active_columns
-        self.switches = 0
 
-    def chart(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
-        """Keep the chart, or switch to a better one, for a step from closed q."""
-        sigma = float(self.engine.joint_rates(q, v[self.columns]).sigma)
-        if sigma > CHART_SWITCH:
-            return
-        jacobian = self.engine.loop_jacobian(q).jacobian
-        chart = Actuation(
-            self.loop.labels, independent_joints(jacobian, self.loop.scale, len(self.columns))
+_STOPS = {
+    SimStatus.SINGULARITY: StopReason.SINGULARITY,
+    SimStatus.NO_CONVERGENCE: StopReason.NO_CONVERGENCE,
+    SimStatus.JOINT_LIMIT: StopReason.JOINT_LIMIT,
+    SimStatus.INTERFERENCE: StopReason.INTERFERENCE,
+}
+
+
+def _stop_words(loop: LoopModel, chunk: SimChunk) -> tuple[str, tuple[str, str] | None]:
+    """What stopped a chunk, in words, and the links of an interference."""
+    status = chunk.status
+    if status == SimStatus.SINGULARITY:
+        return (
+            f"sigma_min / sigma_max of the integration chart's J_p would fall to "
+            f"{chunk.sigma:.3g} (below {SINGULAR_SIGMA:g}): the loop Jacobian loses rank",
+            None,
         )
-        engine = engine_for(self.loop, chart)
-        best = float(engine.joint_rates(q, v[chart.active_columns]).sigma)
-        if not best > SINGULAR_SIGMA:
-            raise _Stop(
-                StopReason.SINGULARITY,
-                f"the loop Jacobian loses rank: the best-conditioned J_p has sigma_min / "
-                f"sigma_max {best:.3g} (below {SINGULAR_SIGMA:g})",
-                best,
-            )
-        if best > sigma:
-            self.engine, self.columns = engine, chart.active_columns
-            self.switches += 1
-
-    def close(self, x: NDArray[np.float64], guess: NDArray[np.float64]) -> NDArray[np.float64]:
-        result = self.engine.solve(x, guess, STAGE_ITERATIONS)
-        if not result.converged:
-            raise _Stop(
-                StopReason.NO_CONVERGENCE,
-                "the closure solve did not converge within a step (normalised error "
-                f"{result.normalised_error:.3g})",
-                float(result.sigma_bound),
-            )
-        return result.angles
-
-    def rates(self, q: NDArray[np.float64], vx: NDArray[np.float64]) -> NDArray[np.float64]:
-        result = self.engine.joint_rates(q, vx)
-        if not (result.ok and result.sigma > SINGULAR_SIGMA):
-            raise _Stop(
-                StopReason.SINGULARITY,
-                f"sigma_min / sigma_max of J_p would fall to {result.sigma:.3g} (below "
-                f"{SINGULAR_SIGMA:g})",
-                float(result.sigma),
-            )
-        return result.values
-
-    def acceleration(
-        self, t: float, q: NDArray[np.float64], v: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """All joint accelerations at closed q with tangent rates v, under the torque law."""
-        full = np.zeros(self.loop.n)
-        full[self.actuation.active_columns] = self.torque(t, q, v)
-        with self.dyn.lock:
-            return self.dyn.accelerations(
-                self.loop.to_pinocchio(q), self.dyn.tangent(v), self.dyn.tangent(full)
-            )
-
-    def step(
-        self, t: float, q: NDArray[np.float64], v: NDArray[np.float64], h: float
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """One classical RK4 step from closed q and tangent v; the new closed q and rates."""
-        self.chart(q, v)
-        c = self.columns
-        x, vx = q[c], v[c]
-        a1 = self.acceleration(t, q, v)[c]
-        q2 = self.close(x + 0.5 * h * vx, q)
-        v2 = vx + 0.5 * h * a1
-        a2 = self.acceleration(t + 0.5 * h, q2, self.rates(q2, v2))[c]
-        q3 = self.close(x + 0.5 * h * v2, q2)
-        v3 = vx + 0.5 * h * a2
-        a3 = self.acceleration(t + 0.5 * h, q3, self.rates(q3, v3))[c]
-        q4 = self.close(x + h * v3, q3)
-        v4 = vx + h * a3
-        a4 = self.acceleration(t + h, q4, self.rates(q4, v4))[c]
-        q_new = self.close(x + h / 6.0 * (vx + 2.0 * v2 + 2.0 * v3 + v4), q4)
-        v_new = self.rates(q_new, vx + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4))
-        return q_new, v_new
+    if status == SimStatus.NO_CONVERGENCE:
+        return (
+            f"the closure solve of a step did not converge (normalised error {chunk.value:.3g})",
+            None,
+        )
+    if status == SimStatus.JOINT_LIMIT:
+        j = chunk.joint
+        return f"joint {loop.labels[j]} would pass its limits {_bounds(loop, j)}", None
+    c = chunk.clearance
+    names = (loop.knot.link_name(c.link1), loop.knot.link_name(c.link2))
+    return f"links {names[0]} and {names[1]} would touch", names
 
 
-def _torque_function(
-    torque: Torque, count: int, name: str
-) -> Callable[[float, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]:
+def _bounds(loop: LoopModel, j: int) -> str:
+    low, high = loop.limits[j]
+    return f"[{low:g}, {high:g}] rad"
+
+
+def _torque_law(
+    torque: Torque, count: int
+) -> tuple[
+    NDArray[np.float64],
+    Callable[[float, NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]] | None,
+]:
+    """(constant torques, None) or (zeros, the checked law) from a torque argument."""
     what = f"{count} finite active torques [N m] in active order"
     if torque is None:
-        zero = np.zeros(count)
-        return lambda t, q, v: zero
+        return np.zeros(count), None
     if callable(torque):
         law = torque
 
         def evaluate(
             t: float, q: NDArray[np.float64], v: NDArray[np.float64]
         ) -> NDArray[np.float64]:
-            value = as_real_array(law(t, q.copy(), v.copy()))
+            value = as_real_array(law(t, q, v))
             if value.shape != (count,) or not np.isfinite(value).all():
                 raise InputError("torque(t, q, v)", value, what)
-            return value.astype(float)
+            return np.ascontiguousarray(value, dtype=float)
 
-        return evaluate
+        return np.zeros(count), evaluate
     constant = as_real_array(torque)
     if constant.shape != (count,) or not np.isfinite(constant).all():
-        raise InputError(name, torque, what + ", or a function of (t, q, v) returning them")
-    fixed = constant.astype(float)
-    return lambda t, q, v: fixed
+        raise InputError("torque", torque, what + ", or a function of (t, q, v) returning them")
+    return constant.astype(float), None
 
 
 def simulate(
@@ -640,15 +557,14 @@ def simulate(
     h = _positive_time("dt", dt)
     interference = check_flag("check_interference", check_interference)
     count = len(actuation.active)
-    law = _torque_function(torque, count, "torque")
+    constant, law = _torque_law(torque, count)
     dyn = dynamics_model(loop, gravity)
     _closed_and_regular(loop, actuation, angles)
-    integrator = _Integrator(loop, actuation, dyn, law)
+    engine = engine_for(loop, actuation)
     if v0 is None:
         v = np.zeros(loop.n)
     else:
         given = as_real_array(v0)
-        engine = integrator.engine
         if given.shape == (count,) and np.isfinite(given).all():
             v = engine.joint_rates(angles, given.astype(float)).values
         elif given.shape == (loop.n,) and np.isfinite(given).all():
@@ -662,71 +578,83 @@ def simulate(
                 "v0", v0, f"{count} active rates or {loop.n} joint rates [rad/s], finite"
             )
     steps = max(1, round(duration / h))
-    times = np.asarray(np.arange(steps + 1) * h, dtype=float)
-    Q = np.empty((steps + 1, loop.n))
-    V = np.empty((steps + 1, loop.n))
-    T = np.empty((steps + 1, count))
-    kinetic = np.empty(steps + 1)
-    potential = np.empty(steps + 1)
-    closure = np.empty(steps + 1)
-    limits = loop.limits if loop.limited else None
+    kinetic, potential = dyn.energy(angles, v)
+    start_torque = constant if law is None else law(0.0, angles.copy(), v.copy())
+    chunks: list[_Part] = []
+    columns = list(actuation.active)
+    switch_below = CHART_SWITCH
+    switches = done = 0
+    q = angles
 
-    def record(i: int, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
-        Q[i], V[i] = q, v
-        T[i] = law(float(times[i]), q, v)
-        q_pin = loop.to_pinocchio(q)
-        with dyn.lock:
-            kinetic[i], potential[i] = dyn.energy(q_pin, dyn.tangent(v))
-        closure[i] = float(integrator.engine.closure_norm(q))
-
-    def partial(rows: int) -> Simulation:
+    def result() -> Simulation:
+        rows = [angles[None]] + [c.Q for c in chunks]
         return Simulation(
-            times[:rows],
-            Q[:rows],
-            V[:rows],
-            T[:rows],
-            kinetic[:rows],
-            potential[:rows],
-            closure[:rows],
-            h,
-            integrator.switches,
+            times=np.arange(done + 1, dtype=float) * h,
+            configurations=np.concatenate(rows),
+            velocities=np.concatenate([v0_row] + [c.V for c in chunks]),
+            torques=np.concatenate([start_torque[None]] + [c.T for c in chunks]),
+            kinetic=np.concatenate([[kinetic]] + [c.kinetic for c in chunks]),
+            potential=np.concatenate([[potential]] + [c.potential for c in chunks]),
+            closure=np.concatenate(
+                [[float(engine_for(loop, actuation).closure_norm(angles))]]
+                + [c.closure for c in chunks]
+            ),
+            dt=h,
+            chart_switches=switches,
         )
 
-    q = angles.copy()
-    record(0, q, v)
-    for i in range(steps):
-        try:
-            q_new, v_new = integrator.step(float(times[i]), q, v, h)
-            if limits is not None:
-                outside = np.flatnonzero((q_new < limits[:, 0]) | (q_new > limits[:, 1]))
-                if len(outside):
-                    raise _Stop(
-                        StopReason.JOINT_LIMIT,
-                        "joint "
-                        + ", ".join(loop.labels[j] for j in outside)
-                        + " would pass its limit",
-                    )
-            if interference:
-                clearance = integrator.engine.clearance(q_new)
-                if not clearance.distance > 0.0:
-                    names = (
-                        loop.knot.link_name(clearance.link1),
-                        loop.knot.link_name(clearance.link2),
-                    )
-                    raise _Stop(
-                        StopReason.INTERFERENCE,
-                        f"links {names[0]} and {names[1]} would touch",
-                        links=names,
-                    )
-        except _Stop as stop:
-            raise SimulationError(
-                stop.reason, stop.detail, float(times[i]), stop.sigma, partial(i + 1), stop.links
-            ) from None
-        record(i + 1, q_new, v_new)
-        q, v = q_new, v_new
-        if progress is not None:
-            progress(i + 1, steps)
-    return partial(steps + 1)
+    v0_row = v[None].copy()
+    while done < steps:
+        chunk = engine.simulate(
+            dyn.compiled,
+            q,
+            v,
+            columns,
+            constant,
+            law,
+            done * h,
+            h,
+            min(CHUNK_STEPS, steps - done),
+            interference,
+            switch_below,
+            SINGULAR_SIGMA,
+            STAGE_ITERATIONS,
+        )
+        if chunk.rows:
+            part = _Part(chunk, loop.n, count)
+            chunks.append(part)
+            done += chunk.rows
+            q, v = part.Q[-1], part.V[-1]
+            switch_below = CHART_SWITCH
+            if progress is not None:
+                progress(done, steps)
+        if chunk.status == SimStatus.DONE:
+            continue
+        if chunk.status == SimStatus.CHART:
+            jacobian = engine.loop_jacobian(q).jacobian
+            chart = Actuation(loop.labels, independent_joints(jacobian, loop.scale, count))
+            candidate = engine_for(loop, chart)
+            best = float(candidate.joint_rates(q, v[chart.active_columns]).sigma)
+            if best > chunk.sigma:
+                engine = candidate
+                switches += 1
+            # Keep going in the better chart; below the switch level, switch less eagerly.
+            switch_below = min(CHART_SWITCH, 0.5 * max(best, chunk.sigma))
+            if switch_below > SINGULAR_SIGMA:
+                continue
+            chunk_status = SimStatus.SINGULARITY
+        else:
+            chunk_status = chunk.status
+        detail, links = _stop_words(loop, chunk)
+        raise SimulationError(
+            _STOPS.get(chunk_status, StopReason.SINGULARITY),
+            detail,
+            done * h,
+            float(chunk.sigma),
+            result(),
+            links,
+        )
+    return result()
 
 
 __all__ = [

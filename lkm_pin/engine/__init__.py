@@ -14,6 +14,9 @@ an :class:`~lkm_pin.model.Actuation`.
   :class:`BranchPath` and :class:`VelocityStatus`: enums of the outcomes;
   :class:`SolveResult`, :class:`TrackResult`, :class:`BranchResult`,
   :class:`VelocityResult` and :class:`BatchResult` the typed results.
+* :class:`Dynamics`: the loop's SI model and weld constraint for the
+  engine's ``simulate`` (RK4 chunks), ``inverse_rows`` and ``accelerations``
+  (``dynamics.hpp``; :mod:`lkm_pin.analysis.dynamics` derives and drives them).
 * Thread safety: an engine owns one Pinocchio data; a mutex serialises its
   calls, which release the GIL.
 
@@ -38,10 +41,14 @@ try:
         BranchBatch,
         BranchPath,
         BranchResult,
+        Dynamics,
         Engine,
+        InverseRows,
         LoopJacobian,
         Placements,
         Settings,
+        SimChunk,
+        SimStatus,
         SolveResult,
         SolveStatus,
         StopCause,
@@ -132,11 +139,15 @@ __all__ = [
     "BranchBatch",
     "BranchPath",
     "BranchResult",
+    "Dynamics",
     "Engine",
     "EngineStop",
+    "InverseRows",
     "LoopJacobian",
     "Placements",
     "Settings",
+    "SimChunk",
+    "SimStatus",
     "SolveResult",
     "SolveStatus",
     "StopCause",

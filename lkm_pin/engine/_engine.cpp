@@ -36,10 +36,13 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
+#include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/energy.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/geometry.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/collision/coal-pinocchio-conversions.hpp>
 #include <pinocchio/constraints.hpp>
 #include <pinocchio/multibody/data.hpp>
@@ -1679,6 +1682,7 @@ std::shared_ptr<TrackerHandle> make_tracker(const std::shared_ptr<Engine>& engin
 // ------------------------------------------------------------------ branch solve
 
 #include "branch.hpp"
+#include "dynamics.hpp"
 
 // ------------------------------------------------------------------ bindings
 
@@ -1820,6 +1824,7 @@ BOOST_PYTHON_MODULE(_engine) {
       .add_property("stopped", &TrackResult::stopped);
 
   bind_branch();
+  bind_dynamics();
 
   bp::class_<TrackerHandle, std::shared_ptr<TrackerHandle>, boost::noncopyable>("Tracker", bp::no_init)
       .def("run", &TrackerHandle::run, (bp::arg("path"), bp::arg("first"), bp::arg("last")),
@@ -1859,7 +1864,16 @@ BOOST_PYTHON_MODULE(_engine) {
            (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")))
       .def("close_on_branch", &engine_close_on_branch)
       .def("solve_branch_batch", &engine_solve_branch_batch,
-           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")));
+           (bp::arg("self"), bp::arg("actives"), bp::arg("guess"), bp::arg("check_interference")))
+      .def("simulate", &engine_simulate,
+           (bp::arg("self"), bp::arg("dynamics"), bp::arg("q0"), bp::arg("v0"), bp::arg("columns"),
+            bp::arg("constant"), bp::arg("law"), bp::arg("t0"), bp::arg("dt"), bp::arg("steps"),
+            bp::arg("check_interference"), bp::arg("switch_below"), bp::arg("singular_sigma"),
+            bp::arg("stage_iterations")))
+      .def("inverse_rows", &engine_inverse_rows,
+           (bp::arg("self"), bp::arg("dynamics"), bp::arg("Q"), bp::arg("V"), bp::arg("A")))
+      .def("accelerations", &dynamics_accelerations,
+           (bp::arg("self"), bp::arg("dynamics"), bp::arg("q"), bp::arg("v"), bp::arg("tau")));
 
   bp::def("tracker", &make_tracker, (bp::arg("engine"), bp::arg("start"), bp::arg("check_interference")),
           "A continuation from a closed configuration (see Tracker.run).");

@@ -230,5 +230,70 @@ class Engine:
     def placements(self, angles: NDArray[np.float64]) -> Placements: ...
     def primitive_times(self, angles: NDArray[np.float64], count: int) -> dict[str, Any]: ...
     def assembly_modes(self, actives: NDArray[np.float64]) -> ModeResult: ...
+    def simulate(
+        self,
+        dynamics: Dynamics,
+        q0: NDArray[np.float64],
+        v0: NDArray[np.float64],
+        columns: list[int],
+        constant: NDArray[np.float64],
+        law: Any,
+        t0: float,
+        dt: float,
+        steps: int,
+        check_interference: bool,
+        switch_below: float,
+        singular_sigma: float,
+        stage_iterations: int,
+    ) -> SimChunk: ...
+    def inverse_rows(
+        self,
+        dynamics: Dynamics,
+        Q: NDArray[np.float64],
+        V: NDArray[np.float64],
+        A: NDArray[np.float64],
+    ) -> InverseRows: ...
+    def accelerations(
+        self,
+        dynamics: Dynamics,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        tau: NDArray[np.float64],
+    ) -> NDArray[np.float64]: ...
 
 def tracker(engine: Engine, start: NDArray[np.float64], check_interference: bool) -> Tracker: ...
+
+class Dynamics:
+    def __init__(
+        self, model: Any, weld: Any, accuracy: float, mu: float, max_iterations: int
+    ) -> None: ...
+
+class SimStatus(int):
+    DONE: SimStatus
+    CHART: SimStatus
+    SINGULARITY: SimStatus
+    NO_CONVERGENCE: SimStatus
+    JOINT_LIMIT: SimStatus
+    INTERFERENCE: SimStatus
+
+class SimChunk:
+    rows: int
+    Q: NDArray[np.float64]
+    V: NDArray[np.float64]
+    T: NDArray[np.float64]
+    kinetic: NDArray[np.float64]
+    potential: NDArray[np.float64]
+    closure: NDArray[np.float64]
+    clearance: Clearance
+    status: SimStatus
+    sigma: float
+    value: float
+    joint: int
+
+class InverseRows:
+    status: NDArray[np.int32]
+    sigma: NDArray[np.float64]
+    closure_norm: NDArray[np.float64]
+    torques: NDArray[np.float64]
+    force: NDArray[np.float64]
+    moment: NDArray[np.float64]
