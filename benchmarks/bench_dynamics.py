@@ -176,16 +176,17 @@ def main() -> None:
         for name, seconds in figures.items():
             rows.setdefault(name, []).append(seconds)
             ratios.setdefault(name, []).append(seconds / u)
-        ratios.setdefault("step / mj_step RK4", []).append(
-            figures[f"simulate step, no interference ({n_steps} steps)"] / figures["mj_step RK4"]
-        )
-        ratios.setdefault("step / mj_step Euler", []).append(
-            figures[f"simulate step, no interference ({n_steps} steps)"] / figures["mj_step Euler"]
-        )
-        ratios.setdefault("step / mj_step implicitfast", []).append(
-            figures[f"simulate step, no interference ({n_steps} steps)"]
-            / figures["mj_step implicitfast"]
-        )
+        free = figures[f"simulate step, no interference ({n_steps} steps)"]
+        checked = figures[f"simulate step, interference checked ({n_steps} steps)"]
+        pairs = {
+            "step, interference checked / mj_step RK4 (contacts)": checked / figures["mj_step RK4"],
+            "step, no interference / mj_step RK4, contacts off": free
+            / figures["mj_step RK4, contacts off"],
+            "step, no interference / mj_step Euler": free / figures["mj_step Euler"],
+            "step, no interference / mj_step implicitfast": free / figures["mj_step implicitfast"],
+        }
+        for name, ratio in pairs.items():
+            ratios.setdefault(name, []).append(ratio)
     print(
         f"paper's trefoil, default mass model ({robot.mass_properties().total * 1e3:.1f} g), "
         f"dt = {DT * 1e3:g} ms, {args.rounds} rounds"
@@ -198,15 +199,18 @@ def main() -> None:
             f"{statistics.median(r):8.2f}x ({min(r):.2f}-{max(r):.2f})"
         )
     print()
-    for name in ("step / mj_step RK4", "step / mj_step Euler", "step / mj_step implicitfast"):
+    for name in pairs:
         r = ratios[name]
         print(f"{name:56s} {statistics.median(r):8.2f}x ({min(r):.2f}-{max(r):.2f})")
-    step_ratio = statistics.median(ratios["step / mj_step RK4"])
+    step_ratio = max(
+        statistics.median(ratios["step, interference checked / mj_step RK4 (contacts)"]),
+        statistics.median(ratios["step, no interference / mj_step RK4, contacts off"]),
+    )
     id_ratio = statistics.median(ratios["inverse_dynamics row (200-row demo loop)"])
     print()
     print(
-        "goal: a simulation step no slower than MuJoCo's mj_step (RK4): "
-        f"{step_ratio:.2f}x, {'met' if step_ratio <= 1.0 else 'NOT met'}"
+        "goal: a simulation step no slower than MuJoCo's mj_step (RK4, like for like; the "
+        f"worse pair): {step_ratio:.2f}x, {'met' if step_ratio <= 1.0 else 'NOT met'}"
     )
     print(
         f"goal: an inverse-dynamics row within 2x of the unit: {id_ratio:.2f}x, "
