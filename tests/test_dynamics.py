@@ -412,3 +412,14 @@ def test_the_public_module_takes_the_robot(robot, moved):
     )
     with pytest.raises(InputError, match="KnotManipulator"):
         lkm_pin.dynamics.simulate("robot")
+
+
+def test_a_file_without_the_mass_model_says_it_predates_it(robot):
+    """A URDF written before the mass model (no length_unit, joint_masses, payload)."""
+    import re
+
+    text = robot.to_urdf()
+    old = re.sub(r' (length_unit|joint_masses|payload)="[^"]*"', "", text)
+    with pytest.raises(lkm_pin.URDFError, match="predates") as info:
+        lkm_pin.KnotManipulator.from_urdf(old)
+    assert "\n" not in str(info.value)

@@ -456,6 +456,13 @@ def read_loop(urdf_text: str) -> LoopSpec:
 
 def _mass_model(loop: ET.Element, n: int, where: str) -> MassModel:
     """The mass attributes of a ``<lkm:loop>`` element."""
+    missing = [a for a in ("length_unit", "joint_masses", "payload") if loop.get(a) is None]
+    if len(missing) == 3:
+        raise URDFError(
+            f"{where} has no mass model (length_unit, joint_masses, payload): the file predates "
+            "lkm-pin's mass model (massless ghost, density per knot unit^3); write it again "
+            "with this version (lkm urdf, or KnotManipulator.save_urdf)"
+        )
     masses = _read(loop, "joint_masses", n, where, hint=f"one mass >= 0 [kg] per joint, {n} joints")
     payload = _read(loop, "payload", 1, where, hint="a mass >= 0 [kg]")
     for attribute, values in (("joint_masses", masses), ("payload", payload)):
