@@ -233,6 +233,10 @@ def test_gravity_torques_refuse_open_and_singular_configurations(robot):
     q = np.full(12, 0.1)
     with pytest.raises(NotClosedError):
         robot.gravity_torques(q)
+    # Passive A, B, D, E, G, J have no y axis at home: J_p's w_y row is zero.
+    singular = lkm_pin.KnotManipulator(lkm_pin.trefoil(), active="CFHIKL")
+    with pytest.raises(lkm_pin.SingularActiveSetError):
+        singular.gravity_torques()
 
 
 # ---------------------------------------------------------------------- inverse dynamics
@@ -282,14 +286,15 @@ def test_virtual_work_balances_the_energy_along_a_path(robot, oracle):
     energy = np.array([oracle.energy(q, v) for q, v in zip(Q, result.rates, strict=True)])
     rate = np.gradient(energy, dt, edge_order=2)
     inner = slice(2, -2)
-    # Both sides are O(dt^2) from the differences of rows dt apart: ~1e-6 of the largest power.
+    # Both sides are O(dt^2) from the differences of rows dt apart: 9e-6 of the largest
+    # power measured at dt = 1 ms, asserted with a margin of 5.
     scale = np.abs(power).max()
-    assert np.abs(power[inner] - rate[inner]).max() <= 1e-4 * scale
+    assert np.abs(power[inner] - rate[inner]).max() <= 5e-5 * scale
     # The torques converge at second order as the rows get closer.
     _, Q2 = smooth_path(robot, dt=dt / 2)
     finer = robot.inverse_dynamics(Q2, dt / 2).torques[::2]
     error = np.abs(result.torques[5:-5] - finer[5:-5]).max()
-    assert error <= 1e-4 * np.abs(finer).max()
+    assert error <= 5e-5 * np.abs(finer).max()  # 5e-6 measured
 
 
 def test_inverse_dynamics_arguments(robot):
@@ -302,6 +307,10 @@ def test_inverse_dynamics_arguments(robot):
         robot.inverse_dynamics(Q[:2], 0.01)
     with pytest.raises(InputError, match="shape"):
         robot.inverse_dynamics(Q, rates=Q[:3], accelerations=Q)
+    with pytest.raises(InputError, match="tangent"):
+        robot.inverse_dynamics(Q, rates=np.ones((5, 12)), accelerations=Q)
+    single = robot.inverse_dynamics(Q, np.float32(0.01)).torques  # a NumPy scalar dt
+    np.testing.assert_allclose(single, robot.inverse_dynamics(Q, 0.01).torques, rtol=1e-6)
 
 
 # ---------------------------------------------------------------------- simulation
@@ -352,6 +361,23 @@ def test_the_holding_torque_law_keeps_the_robot_still(robot, moved):
     assert np.abs(free.configurations - moved).max() > 1e-3
 
 
+def test_a_torque_law_sees_closed_states_once_per_row_and_does_exactly_its_work(robot, moved):
+    """Sampled at each row and held over the step: the energy gained is the sum of tau . da."""
+    seen = []
+
+    def law(t, q, v):
+        seen.append(t)
+        return robot.gravity_torques(q)  # raises unless q is closed
+
+    v0 = np.array([1.0, 0.0, 0.0, 0.0, 0.0, -1.0])
+    sim = robot.simulate(moved, v0=v0, torque=law, duration=0.2, check_interference=False)
+    np.testing.assert_allclose(seen, sim.times, rtol=0, atol=1e-12)
+    active = list(robot.active_indices)
+    work = (sim.torques[:-1] * np.diff(sim.configurations[:, active], axis=0)).sum()
+    gained = sim.energy[-1] - sim.energy[0]
+    assert gained == pytest.approx(work, rel=1e-6)
+
+
 def test_a_constant_torque_is_work_done(robot, oracle, moved):
     """The energy gained equals the work of the constant active torques."""
     tau = np.array([0.02, -0.01, 0.0, 0.01, 0.0, -0.02])
@@ -392,6 +418,9 @@ def test_the_simulation_stops_before_a_joint_limit(robot, moved):
         ({"v0": np.ones(12)}, "tangent"),
         ({"v0": np.ones(3)}, "v0"),
         ({"gravity": "down"}, "gravity"),
+        ({"dt": 0.1}, "no longer than the duration"),
+        ({"duration": 1e300, "dt": 1e-10}, "at most"),
+        ({"progress": 5}, "progress"),
     ],
 )
 def test_bad_simulation_arguments_are_one_line_errors(robot, moved, kwargs, words):

@@ -32,7 +32,7 @@ def _angle_difference(a, b):
 
 
 def test_gravity_torques_match_what_mujoco_needs_to_hold_the_loop(robot):
-    """At 5 closed configurations, to 1e-6 relative: mj_inverse and MuJoCo's weld Jacobian."""
+    """At 5 closed configurations, to 1e-9 relative: mj_inverse and MuJoCo's weld Jacobian."""
     model, _ = oracle.load(robot)
     rng = np.random.default_rng(21)
     checked = 0
@@ -43,7 +43,7 @@ def test_gravity_torques_match_what_mujoco_needs_to_hold_the_loop(robot):
             continue
         expected = oracle.holding_torques(model, robot.loop, robot.active_indices, q)
         got = robot.gravity_torques(q)
-        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-6 * np.abs(expected).max())
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * np.abs(expected).max())
         checked += 1
 
 
@@ -60,7 +60,7 @@ def start(robot):
         np.zeros(robot.n),
         torque=lambda t, q, v: -damping * v[active],
         duration=6.0,
-        dt=2e-3,
+        dt=1e-3,
         check_interference=False,
     )
     rest = settled.configurations[-1]

@@ -39,7 +39,11 @@ with the classical fourth-order Runge-Kutta method at a fixed step, in the
 compiled engine (``dynamics.hpp``): the accelerations are Pinocchio's
 ``constraintDynamics`` (the KKT system of the equations, with
 :math:`J_c \ddot q = -\dot J_c \dot q`, proximal settings 1e-12) under the
-active torques, evaluated at each stage (a continuous-time torque law). The
+active torques. A torque law is sampled once per step, at the closed state
+that starts it, and held over the step, as a digital controller at 1 / dt
+would be: it only ever sees closed configurations, it is called exactly once
+per row, and the work it does over a step is exactly tau . (change of the
+active angles). The
 equations are an ODE off the closed set as well, and keep :math:`J_c \dot q`
 constant, so a step's end leaves the closed set by the integration error
 only, O(h^5); it is projected back: the passive joints of a chart (below) are
@@ -78,7 +82,13 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..engine import DEFAULT_SETTINGS, Dynamics, InverseRows, SimChunk, SimStatus, engine_for
 from ..errors import InputError, SimulationError, StopReason
-from ..inputs import as_real_array, check_configuration, check_configurations, check_flag
+from ..inputs import (
+    as_real_array,
+    check_callback,
+    check_configuration,
+    check_configurations,
+    check_flag,
+)
 from ..model import Actuation, LoopModel
 from ..model.mass import STANDARD_GRAVITY, link_inertias
 from .velocity import compute_joint_rates, normalise_lengths
@@ -89,6 +99,8 @@ DEFAULT_GRAVITY = (0.0, 0.0, -STANDARD_GRAVITY)
 SINGULAR_SIGMA = DEFAULT_SETTINGS.track_singular_tolerance
 #: sigma_min / sigma_max of the chart's J_p below which a step changes chart.
 CHART_SWITCH = 0.05
+#: The most steps one simulation takes.
+MAX_STEPS = 1e9
 #: Steps per call of the engine (progress is reported and Ctrl-C seen between calls).
 CHUNK_STEPS = 250
 #: Newton iterations allowed for a step's projection.
@@ -221,6 +233,9 @@ class DynamicsModel:
 
 
 _lock = threading.Lock()
+#: Dynamics models kept per loop model (the most recently built gravities); each is
+#: a scaled copy of the model and the engine's data (about 0.5 MB for the trefoil).
+GRAVITIES_PER_LOOP = 4
 _models: dict[tuple[int, tuple[float, float, float]], DynamicsModel] = {}
 
 
@@ -239,8 +254,11 @@ def dynamics_model(loop: LoopModel, gravity: ArrayLike | None = None) -> Dynamic
     with _lock:
         found = _models.get(key)
         if found is None:
-            if not any(k[0] == id(loop) for k in _models):
+            same = [k for k in _models if k[0] == id(loop)]
+            if not same:
                 weakref.finalize(loop, _forget, id(loop))
+            for old in same[: max(0, len(same) - GRAVITIES_PER_LOOP + 1)]:
+                _models.pop(old, None)  # the least recently built
             found = _models[key] = DynamicsModel(loop, g)
         return found
 
@@ -350,9 +368,7 @@ def inverse_dynamics(
     if dt is not None:
         if rates is not None or accelerations is not None:
             raise InputError("dt", dt, "dt, or rates and accelerations, not both")
-        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and 0 < dt < math.inf):
-            raise InputError("dt", dt, "a positive finite time step [s]")
-        V, A = _derivatives(Q, float(dt))
+        V, A = _derivatives(Q, _positive_time("dt", dt))
     else:
         if rates is None or accelerations is None:
             raise InputError("dt", dt, "a time step [s], or both rates and accelerations")
@@ -361,6 +377,17 @@ def inverse_dynamics(
         if V.shape != Q.shape or A.shape != Q.shape:
             raise InputError(
                 "rates, accelerations", (V.shape, A.shape), f"arrays of the shape of q, {Q.shape}"
+            )
+        tangent = engine_for(loop, actuation).joint_rates_batch(
+            Q, np.ascontiguousarray(V[:, actuation.active_columns])
+        )
+        off = np.abs(np.reshape(tangent.values, Q.shape) - V).max(axis=1)
+        bad = np.flatnonzero(~(off <= 1e-9 * np.maximum(1.0, np.abs(V).max(axis=1))))
+        if len(bad) and not tangent.status[bad[0]]:
+            raise InputError(
+                "rates",
+                V[bad[0]],
+                f"joint rates tangent to the loop at every row (J qdot = 0; row {bad[0]} is not)",
             )
     dyn = dynamics_model(loop, gravity)
     rows = _rows(loop, actuation, dyn, Q, V, A)
@@ -463,9 +490,10 @@ _STOPS = {
 }
 
 
-def _stop_words(loop: LoopModel, chunk: SimChunk) -> tuple[str, tuple[str, str] | None]:
+def _stop_words(
+    loop: LoopModel, chunk: SimChunk, status: SimStatus
+) -> tuple[str, tuple[str, str] | None]:
     """What stopped a chunk, in words, and the links of an interference."""
-    status = chunk.status
     if status == SimStatus.SINGULARITY:
         return (
             f"sigma_min / sigma_max of the integration chart's J_p would fall to "
@@ -506,9 +534,10 @@ def _torque_law(
         def evaluate(
             t: float, q: NDArray[np.float64], v: NDArray[np.float64]
         ) -> NDArray[np.float64]:
-            value = as_real_array(law(t, q, v))
+            returned = law(t, q, v)
+            value = as_real_array(returned)
             if value.shape != (count,) or not np.isfinite(value).all():
-                raise InputError("torque(t, q, v)", value, what)
+                raise InputError("torque(t, q, v)", returned, what)
             return np.ascontiguousarray(value, dtype=float)
 
         return np.zeros(count), evaluate
@@ -540,7 +569,8 @@ def simulate(
         v0: Start rates: n - 6 active rates (passives follow), or n joint rates
             tangent to the loop [rad/s]; default rest.
         torque: Active torques [N m]: None (unactuated), a constant (n - 6)-vector,
-            or a function of (t, q, v) returning one (q, v loop order).
+            or a function of (t, q, v) returning one (q, v loop order, a closed
+            state), called once per step at its start and held over the step.
         duration: Simulated time [s].
         dt: Integration step [s].
         gravity: [m/s^2] in the fixed frame (default 9.81 along -z).
@@ -556,6 +586,7 @@ def simulate(
     duration = _positive_time("duration", duration)
     h = _positive_time("dt", dt)
     interference = check_flag("check_interference", check_interference)
+    check_callback("progress", progress)
     count = len(actuation.active)
     constant, law = _torque_law(torque, count)
     dyn = dynamics_model(loop, gravity)
@@ -577,7 +608,13 @@ def simulate(
             raise InputError(
                 "v0", v0, f"{count} active rates or {loop.n} joint rates [rad/s], finite"
             )
-    steps = max(1, round(duration / h))
+    if h > duration:
+        raise InputError("dt", dt, f"a time step no longer than the duration {duration:g} s")
+    if not duration / h <= MAX_STEPS:
+        raise InputError(
+            "duration, dt", (duration, dt), f"at most {MAX_STEPS:.0e} steps of dt in the duration"
+        )
+    steps = round(duration / h)  # the duration rounded to whole steps
     kinetic, potential = dyn.energy(angles, v)
     start_torque = constant if law is None else law(0.0, angles.copy(), v.copy())
     chunks: list[_Part] = []
@@ -610,7 +647,7 @@ def simulate(
             q,
             v,
             columns,
-            constant,
+            constant if law is None else (chunks[-1].T[-1] if chunks else start_torque),
             law,
             done * h,
             h,
@@ -638,14 +675,15 @@ def simulate(
             if best > chunk.sigma:
                 engine = candidate
                 switches += 1
-            # Keep going in the better chart; below the switch level, switch less eagerly.
-            switch_below = min(CHART_SWITCH, 0.5 * max(best, chunk.sigma))
-            if switch_below > SINGULAR_SIGMA:
+            if max(best, chunk.sigma) > SINGULAR_SIGMA:
+                # Keep going in the better chart; below the switch level, switch less eagerly
+                # (the engine stops by itself where the chart's sigma reaches SINGULAR_SIGMA).
+                switch_below = min(CHART_SWITCH, 0.5 * max(best, chunk.sigma))
                 continue
             chunk_status = SimStatus.SINGULARITY
         else:
             chunk_status = chunk.status
-        detail, links = _stop_words(loop, chunk)
+        detail, links = _stop_words(loop, chunk, chunk_status)
         raise SimulationError(
             _STOPS.get(chunk_status, StopReason.SINGULARITY),
             detail,

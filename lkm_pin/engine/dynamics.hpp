@@ -14,9 +14,10 @@
 //   tau_a = tau_ID,a - J_a^T lambda (passive joints carry no torque), with the
 //   weld wrench lambda turned to the fixed frame.
 // * simulate: classical RK4 steps of all n joints (q, qdot), the accelerations
-//   from Pinocchio's constraintDynamics under the torques on the torque columns
-//   (constant, or a Python callable of (t, q, v) called with the GIL and
-//   without the locks), each step's end projected onto the closed set: the
+//   from Pinocchio's constraintDynamics under the torques on the torque columns,
+//   held over each step (constant, or a Python callable of (t, q, v) called at
+//   each closed state that starts a step, with the GIL and without the locks;
+//   `constant` is then the start row's torques), each step's end projected onto the closed set: the
 //   chart's passive joints closed by the engine's Newton (from the step's own
 //   passive angles, O(h^5) away) and all rates from the chart's independent
 //   ones (Eq. 10).
@@ -164,7 +165,7 @@ struct SimChunk {
 // engine and dynamics unlocked by the caller).
 struct TorqueLaw {
   std::vector<int> columns;  // loop indices of the actuated joints
-  VecX constant;
+  VecX constant;   // the torques, or with a law the torques of the chunk's first step
   bp::object law;  // None, or law(t, q, v) -> (na,) float array, checked by the Python layer
 };
 
@@ -249,7 +250,10 @@ inline SimChunk simulate_chunk(Engine& e, Dynamics& d, const VecX& q0, const Vec
     }
     return true;
   };
-  VecX tau = sim.torques(t0, q, v);
+  // The torques of the first step: the start row's, which the caller has (the law is
+  // called once per step, at the closed state that starts it, and held over the step).
+  VecX tau = VecX::Zero(n);
+  for (std::size_t k = 0; k < torque.columns.size(); ++k) tau[torque.columns[k]] = torque.constant[k];
   // sigma of the chart's J_p at the start of the step (the previous step's projection's).
   e.evaluate(q);
   double sigma = e.rates_here(independent(v), rates);
@@ -265,11 +269,11 @@ inline SimChunk simulate_chunk(Engine& e, Dynamics& d, const VecX& q0, const Vec
     // O(h^2) and the step's end by O(h^5) ...
     const VecX a1 = accelerations_here(e, d, q, v, tau);
     const VecX q2 = q + 0.5 * h * v, v2 = v + 0.5 * h * a1;
-    const VecX a2 = accelerations_here(e, d, q2, v2, sim.torques(t + 0.5 * h, q2, v2));
+    const VecX a2 = accelerations_here(e, d, q2, v2, tau);
     const VecX q3 = q + 0.5 * h * v2, v3 = v + 0.5 * h * a2;
-    const VecX a3 = accelerations_here(e, d, q3, v3, sim.torques(t + 0.5 * h, q3, v3));
+    const VecX a3 = accelerations_here(e, d, q3, v3, tau);
     const VecX q4 = q + h * v3, v4 = v + h * a3;
-    const VecX a4 = accelerations_here(e, d, q4, v4, sim.torques(t + h, q4, v4));
+    const VecX a4 = accelerations_here(e, d, q4, v4, tau);
     const VecX q_step = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4);
     const VecX v_step = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4);
     // ... then projected onto the closed set: the chart's passives by Newton, and
