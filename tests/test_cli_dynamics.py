@@ -213,6 +213,7 @@ def test_urdf_takes_the_mass_options(tmp_path):
         (["simulate", "--duration", "-1", "-o", "{tmp}/x.csv"], "invalid --duration: got -1.0"),
         (["simulate", "--duration", "0.01", "--dt", "0.1", "-o", "{tmp}/x.csv"], "--dt"),
         (["simulate", "--duration", "0.01", "--dt", "0", "-o", "{tmp}/x.csv"], "--dt"),
+        (["simulate", "--duration", "1e300", "--dt", "1e-10", "-o", "{tmp}/x.csv"], "at most"),
         (["simulate", "--duration", "0.01", "-o", "{tmp}/x.txt"], "ending in .csv or .json"),
         (["simulate", "--duration", "0.01", "-o", "{tmp}/no/such/x.csv"], "existing directory"),
         (["simulate", "--duration", "0.01", "--q", *["0.1"] * 12, "-o", "{tmp}/x.csv"], "close"),

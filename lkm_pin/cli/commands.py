@@ -904,12 +904,12 @@ def _check_simulation_times(duration: float, dt: float) -> int:
         raise InputError("--dt", dt, "a positive finite time step [s]")
     if dt > duration:
         raise InputError("--dt", dt, f"a time step no longer than --duration {duration:g} s")
-    steps = round(duration / dt)
-    if steps > MAX_STEPS:
+    ratio = duration / dt
+    if not ratio <= MAX_STEPS:
         raise InputError(
-            "--duration", duration, f"at most {MAX_STEPS} steps of --dt {dt:g} s (got {steps})"
+            "--duration", duration, f"at most {MAX_STEPS} steps of --dt {dt:g} s (got {ratio:.3g})"
         )
-    return steps
+    return round(ratio)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
