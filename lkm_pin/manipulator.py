@@ -240,7 +240,7 @@ class KnotManipulator:
             self.loop,
             self.actuation.active,
             timestep=timestep,
-            gravity=tuple(float(g) for g in dynamics.check_gravity(gravity)),
+            gravity=dynamics.check_gravity(gravity),
             integrator=integrator,
         )
 

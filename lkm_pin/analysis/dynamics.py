@@ -91,6 +91,7 @@ from ..inputs import (
 )
 from ..model import Actuation, LoopModel
 from ..model.mass import STANDARD_GRAVITY, link_inertias
+from ..model.mass import check_gravity as mass_check_gravity
 from .velocity import compute_joint_rates, normalise_lengths
 
 #: Gravity unless given [m/s^2], in the fixed frame.
@@ -104,7 +105,7 @@ MAX_STEPS = 1e9
 #: Steps per call of the engine (progress is reported and Ctrl-C seen between calls).
 CHUNK_STEPS = 250
 #: Newton iterations allowed for a step's projection.
-STAGE_ITERATIONS = 20
+PROJECTION_ITERATIONS = 20
 #: Pinocchio's proximal settings for constraintDynamics: accuracy, mu, iterations.
 PROXIMAL = (1e-12, 1e-10, 50)
 
@@ -137,33 +138,22 @@ class MassProperties:
 
 
 def mass_properties(loop: LoopModel) -> MassProperties:
-    """Each link's mass and the total, from the loop model's Pinocchio inertias.
+    """Each link's mass and the total, from the mass model's link inertias.
 
-    The links' masses are read from the model (summing the ghost and the real
-    half of the cut link), the centre of mass from Pinocchio's ``centerOfMass``
-    at home plus the fixed link's own.
+    The links are whole (the cut link once, not its ghost and real halves),
+    their inertias those the URDF's inertials are checked against.
     """
-    model = loop.model
-    masses = np.zeros(loop.n)
-    for frame in model.frames:
-        if frame.type != pin.FrameType.BODY or not frame.name.startswith("link_"):
-            continue
-        k = int(frame.name.split("_")[1])
-        masses[k] += model.inertias[frame.parentJoint].mass if frame.parentJoint else 0.0
-    fixed = link_inertias(
+    links = link_inertias(
         loop.knot, loop.layout, loop.end_effector_link, loop.link_radius, loop.mass
-    )[loop.fixed_link]
-    masses[loop.fixed_link] = fixed.mass
-    moving = float(pin.computeTotalMass(model))
-    data = model.createData()
-    centre = pin.centerOfMass(model, data, pin.neutral(model))
-    total = moving + fixed.mass
-    com = (moving * centre + fixed.mass * fixed.lever) / total * loop.length_unit
+    )
+    masses = np.array([inertia.mass for inertia in links])
+    total = float(masses.sum())
+    centre = sum(inertia.mass * inertia.lever for inertia in links) / total
     return MassProperties(
         link_masses=masses,
-        total=float(masses.sum()),
-        moving=float(masses.sum() - masses[loop.fixed_link]),
-        centre_of_mass=com,
+        total=total,
+        moving=total - float(masses[loop.fixed_link]),
+        centre_of_mass=np.asarray(centre) * loop.length_unit,
         joint_masses=np.array(loop.mass.joint_masses or (0.0,) * loop.n),
         payload=loop.mass.payload,
     )
@@ -173,13 +163,8 @@ def mass_properties(loop: LoopModel) -> MassProperties:
 
 
 def check_gravity(gravity: ArrayLike | None) -> NDArray[np.float64]:
-    """Gravity as 3 finite numbers [m/s^2] (None: 9.81 along -z)."""
-    if gravity is None:
-        return np.array(DEFAULT_GRAVITY)
-    g = as_real_array(gravity)
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise InputError("gravity", gravity, "3 finite numbers [m/s^2] in the fixed frame")
-    return g.astype(float)
+    """Gravity as 3 finite numbers [m/s^2] in the fixed frame (None: 9.81 along -z)."""
+    return np.array(DEFAULT_GRAVITY) if gravity is None else mass_check_gravity(gravity)
 
 
 class DynamicsModel:
@@ -264,6 +249,22 @@ def dynamics_model(loop: LoopModel, gravity: ArrayLike | None = None) -> Dynamic
 
 
 # ---------------------------------------------------------------------- inverse dynamics
+
+
+def _not_tangent(
+    loop: LoopModel, actuation: Actuation, Q: NDArray[np.float64], V: NDArray[np.float64]
+) -> int | None:
+    """The first row whose rates are not those Eq. 10 gives from their active ones, or None.
+
+    Within 1e-9 of the row's largest rate (at least 1 rad/s); a first such row
+    where J_p is singular or q not closed is left to the checks that name those.
+    """
+    tangent = engine_for(loop, actuation).joint_rates_batch(
+        Q, np.ascontiguousarray(V[:, actuation.active_columns], dtype=float)
+    )
+    off = np.abs(np.reshape(tangent.values, Q.shape) - V).max(axis=1)
+    bad = np.flatnonzero(~(off <= 1e-9 * np.maximum(1.0, np.abs(V).max(axis=1))))
+    return int(bad[0]) if len(bad) and not np.reshape(tangent.status, -1)[bad[0]] else None
 
 
 def _closed_and_regular(loop: LoopModel, actuation: Actuation, q: NDArray[np.float64]) -> None:
@@ -378,16 +379,12 @@ def inverse_dynamics(
             raise InputError(
                 "rates, accelerations", (V.shape, A.shape), f"arrays of the shape of q, {Q.shape}"
             )
-        tangent = engine_for(loop, actuation).joint_rates_batch(
-            Q, np.ascontiguousarray(V[:, actuation.active_columns])
-        )
-        off = np.abs(np.reshape(tangent.values, Q.shape) - V).max(axis=1)
-        bad = np.flatnonzero(~(off <= 1e-9 * np.maximum(1.0, np.abs(V).max(axis=1))))
-        if len(bad) and not tangent.status[bad[0]]:
+        bad = _not_tangent(loop, actuation, Q, V)
+        if bad is not None:
             raise InputError(
                 "rates",
-                V[bad[0]],
-                f"joint rates tangent to the loop at every row (J qdot = 0; row {bad[0]} is not)",
+                V[bad],
+                f"joint rates tangent to the loop at every row (J qdot = 0; row {bad} is not)",
             )
     dyn = dynamics_model(loop, gravity)
     rows = _rows(loop, actuation, dyn, Q, V, A)
@@ -599,11 +596,11 @@ def simulate(
         if given.shape == (count,) and np.isfinite(given).all():
             v = engine.joint_rates(angles, given.astype(float)).values
         elif given.shape == (loop.n,) and np.isfinite(given).all():
-            v = engine.joint_rates(angles, given[actuation.active_columns].astype(float)).values
-            if np.abs(v - given).max() > 1e-9 * max(1.0, float(np.abs(given).max())):
+            if _not_tangent(loop, actuation, angles[None], given[None]) is not None:
                 raise InputError(
                     "v0", v0, "joint rates tangent to the loop (J v0 = 0), or the active rates only"
                 )
+            v = engine.joint_rates(angles, given[actuation.active_columns].astype(float)).values
         else:
             raise InputError(
                 "v0", v0, f"{count} active rates or {loop.n} joint rates [rad/s], finite"
@@ -655,7 +652,7 @@ def simulate(
             interference,
             switch_below,
             SINGULAR_SIGMA,
-            STAGE_ITERATIONS,
+            PROJECTION_ITERATIONS,
         )
         if chunk.rows:
             part = _Part(chunk, loop.n, count)

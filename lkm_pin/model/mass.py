@@ -54,6 +54,21 @@ STANDARD_GRAVITY = 9.81
 JointMassSpec = float | Mapping[str, float] | Sequence[float] | NDArray[np.float64] | None
 
 
+def check_gravity(gravity: object) -> NDArray[np.float64]:
+    """Gravity as 3 finite real numbers (x, y, z) [m/s^2], no booleans or strings."""
+    expected = "3 finite numbers (x, y, z) [m/s^2]"
+    if isinstance(gravity, (str, bytes)):
+        raise InputError("gravity", gravity, expected)
+    try:
+        values = [float(g) for g in gravity if not isinstance(g, (bool, np.bool_))]  # type: ignore[attr-defined]
+        count = len(gravity)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError("gravity", gravity, expected) from None
+    if count != 3 or len(values) != 3 or not all(math.isfinite(g) for g in values):
+        raise InputError("gravity", gravity, expected)
+    return np.array(values)
+
+
 def _nonnegative(name: str, value: object) -> float:
     if isinstance(value, bool) or not (
         isinstance(value, (int, float, np.floating, np.integer))

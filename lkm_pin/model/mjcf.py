@@ -88,6 +88,7 @@ from numpy.typing import NDArray
 from ..errors import InputError
 from ..inputs import JointSpec, check_positive, parse_active
 from .loop import LoopModel
+from .mass import STANDARD_GRAVITY, check_gravity
 
 #: MuJoCo's integrators (``<option integrator>``).
 INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
@@ -133,20 +134,6 @@ def _set_pose(element: ET.Element, placement: pin.SE3, unit: float) -> None:
     element.set("pos", _vec(placement.translation * unit))
     if np.abs(placement.rotation - np.eye(3)).max() > _IDENTITY_TOLERANCE:
         element.set("quat", _vec(_quat(placement.rotation)))
-
-
-def _check_gravity(gravity: object) -> NDArray[np.float64]:
-    expected = "3 finite numbers (x, y, z) [m/s^2]"
-    if isinstance(gravity, (str, bytes)):
-        raise InputError("gravity", gravity, expected)
-    try:
-        values = [float(g) for g in gravity if not isinstance(g, (bool, np.bool_))]  # type: ignore[attr-defined]
-        count = len(gravity)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError("gravity", gravity, expected) from None
-    if count != 3 or len(values) != 3 or not all(math.isfinite(g) for g in values):
-        raise InputError("gravity", gravity, expected)
-    return np.array(values)
 
 
 def _axis(model: pin.Model, j: int) -> NDArray[np.float64]:
@@ -202,7 +189,7 @@ def build_mjcf(
     active: str | Sequence[JointSpec],
     *,
     timestep: float = 1e-3,
-    gravity: Sequence[float] = (0.0, 0.0, -9.81),
+    gravity: Sequence[float] | NDArray[np.float64] = (0.0, 0.0, -STANDARD_GRAVITY),
     integrator: str = "RK4",
 ) -> str:
     """MJCF text of the closed loop in SI units, with a motor on each active joint.
@@ -224,7 +211,7 @@ def build_mjcf(
     """
     check_positive("timestep", timestep)
     dt = float(timestep)
-    g = _check_gravity(gravity)
+    g = check_gravity(gravity)
     if not isinstance(integrator, str) or integrator not in INTEGRATORS:
         raise InputError("integrator", integrator, f"one of {', '.join(INTEGRATORS)}")
     active_set = set(parse_active(loop.labels, active))
