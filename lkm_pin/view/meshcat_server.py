@@ -1,13 +1,14 @@
 """A Meshcat server bound to one address, that exits when its parent process does.
 
 Run by :class:`lkm_pin.view.viewer.Viewer` as ``python -m lkm_pin.view.meshcat_server``.
-It is meshcat's own ``ZMQWebSocketBridge`` with two changes: the web server
-listens on the given host only (meshcat's listens on every interface), and a
-watchdog thread ends the process once its parent has gone, so that no server
-outlives its owner even if the owner is killed.
+It is meshcat's own ``ZMQWebSocketBridge`` with three changes: the web server
+listens on the given host only (meshcat's listens on every interface), it
+serves the control page and its JSON interface (:mod:`lkm_pin.view.control_server`),
+and a watchdog thread ends the process once its parent has gone, so that no
+server outlives its owner even if the owner is killed.
 
-On start it prints ``zmq_url=...`` and ``web_url=...`` lines; if the port
-cannot be bound it prints ``error=...`` and exits with status 3.
+On start it prints ``zmq_url=...``, ``control_zmq_url=...`` and ``web_url=...``
+lines; if the port cannot be bound it prints ``error=...`` and exits with status 3.
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from typing import Any
 
 #: How often the watchdog checks that the parent process is alive [s].
 WATCHDOG_PERIOD = 0.5
+#: Largest request body the web server reads [bytes] (the control page's are < 1 KiB).
+MAX_BODY = 1 << 20
 
 
 def _watch_parent(parent: int) -> None:
@@ -46,15 +49,18 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
+    from .control_server import add_control
+
     host = args.host
 
     class LocalBridge(ZMQWebSocketBridge):  # type: ignore[misc]
         def make_app(self) -> Any:
             app = super().make_app()
+            self.control = add_control(app, self, host)
             listen = app.listen
 
             def listen_on_host(port: int, **kwargs: Any) -> Any:
-                return listen(port, address=host, **kwargs)
+                return listen(port, address=host, max_body_size=MAX_BODY, **kwargs)
 
             app.listen = listen_on_host
             return app
@@ -73,6 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error=cannot start the Meshcat server on {host}: {exc}", flush=True)
         return 3
     print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"control_zmq_url={bridge.control.url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     try:
         bridge.run()

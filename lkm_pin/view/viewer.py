@@ -49,6 +49,7 @@ from ..inputs import as_real_array
 
 if TYPE_CHECKING:
     from ..analysis.dynamics import Simulation
+    from .control import Controller
     from ..analysis.modes import ModeSet
     from ..manipulator import KnotManipulator
     from ..screws import Twist
@@ -150,6 +151,8 @@ class _Server:
                 key, value = line.split("=", 1)
                 lines[key] = value
         self.zmq_url, self.web_url = lines["zmq_url"], lines["web_url"]
+        #: Where the control page's owner connects (None for a server without one).
+        self.control_zmq_url = lines.get("control_zmq_url")
 
     def _pump(self) -> None:
         with contextlib.suppress(ValueError, OSError):
@@ -399,6 +402,8 @@ class Viewer:
         labels: bool = True,
     ) -> None:
         self.robot = robot
+        #: The control page's state while :meth:`control` serves it, else None.
+        self.controller: Controller | None = None
         self._server: _Server | None = None
         if zmq_url is None:
             self._server = _Server(host, port, None, SERVER_TIMEOUT)
@@ -424,7 +429,15 @@ class Viewer:
         self.visualizer = MeshcatVisualizer(model, robot.loop.geometry, self.visual_model)
         self.visualizer.initViewer(viewer=self.meshcat)
         self.visualizer.loadViewerModel(rootNodeName=f"{ROOT}/robot")
+        # The capsules of the collision model would hide in the sticks, but cost as
+        # much to draw again: shown on request only (Meshcat shows every node).
+        self.visualizer.displayCollisions(False)
+        self._nodes = [
+            self.visualizer.getViewerNodeName(g, pin.GeometryType.VISUAL)
+            for g in self.visual_model.geometryObjects
+        ]
         self._axes, self._labels = axes, labels
+        self._local_axes = _local_axes(robot)
         self._twist_count = 0
         self._place_scene()
         self._draw_static()
@@ -489,29 +502,42 @@ class Viewer:
                     _line_object(points, LABEL_COLOUR)
                 )
 
-    def _extras(self, q: ArrayLike | None) -> dict[str, NDArray[np.float64]]:
-        """Transforms (in the scaled root frame) of the joint arrows and labels at q."""
+    def _extras(self, q: ArrayLike | None, data: pin.Data | None = None) -> dict[str, NDArray]:
+        """Transforms (in the scaled root frame) of the joint arrows and labels at q.
+
+        Runs forward kinematics on ``data`` (default the visualiser's).
+        """
         robot = self.robot
-        q_pin = robot.to_pinocchio(q)
-        data = self.visualizer.data
-        pin.forwardKinematics(robot.model, data, q_pin)
+        data = self.visualizer.data if data is None else data
+        pin.forwardKinematics(robot.model, data, robot.to_pinocchio(q))
+        placements = [data.oMi[j] for j in robot.joint_ids]
+        positions = np.array([M.translation for M in placements])
         transforms: dict[str, NDArray[np.float64]] = {}
-        positions = np.array([data.oMi[j].translation for j in robot.joint_ids])
-        centre = positions.mean(axis=0)
-        for i, (label, j) in enumerate(zip(robot.labels, robot.joint_ids, strict=True)):
-            oMi = data.oMi[j]
-            axis = _current_axis(robot, data, i)
-            if self._axes:
+        if self._axes:
+            for label, M, local, p in zip(
+                robot.labels, placements, self._local_axes, positions, strict=True
+            ):
                 T = np.eye(4)
-                T[:3, :3] = _rotation_from_z(axis)
-                T[:3, 3] = oMi.translation
+                T[:3, :3] = _rotation_from_z(M.rotation @ local)
+                T[:3, 3] = p
                 transforms[f"{ROOT}/joint_axes/{label}"] = T
-            if self._labels:
-                away = oMi.translation - centre
-                away = away / max(float(np.linalg.norm(away)), 1e-12)
+        if self._labels:
+            away = positions - positions.mean(axis=0)
+            away /= np.maximum(np.linalg.norm(away, axis=1), 1e-12)[:, None]
+            for label, p, a in zip(robot.labels, positions, away, strict=True):
                 T = np.eye(4)
-                T[:3, 3] = oMi.translation + 0.8 * self.label_height * away
+                T[:3, 3] = p + 0.8 * self.label_height * a
                 transforms[f"{ROOT}/labels/{label}"] = T
+        return transforms
+
+    def _transforms(
+        self, q: ArrayLike | None, data: pin.Data, visual_data: pin.GeometryData
+    ) -> dict[str, NDArray[np.float64]]:
+        """Every moving node's transform at q: the robot's visual geometry, arrows and labels."""
+        transforms = self._extras(q, data)  # runs forward kinematics on data
+        pin.updateGeometryPlacements(self.robot.model, data, self.visual_model, visual_data)
+        for node, placement in zip(self._nodes, visual_data.oMg, strict=True):
+            transforms[node] = placement.homogeneous
         return transforms
 
     def show(self, q: ArrayLike | None = None) -> None:
@@ -529,13 +555,18 @@ class Viewer:
         """
         if twist.axis_point is None or twist.direction is None:
             raise InputError("twist", twist, "a twist with rotation (a screw axis to draw)")
+        return self._draw_twist(self.meshcat, twist, f"{ROOT}/twists/{name}")
+
+    def _draw_twist(self, scene: meshcat.Visualizer, twist: Twist, node: str) -> str:
+        """Draw a twist with rotation under node of scene (see :meth:`show_twist`)."""
         point, direction = twist.axis_point, twist.direction
+        assert point is not None and direction is not None
         half = self.extent
         pitch, amplitude = twist.pitch, twist.amplitude
-        self.meshcat[f"{ROOT}/twists/{name}"].delete()
-        path = f"{ROOT}/twists/{name}/screw axis h={pitch:.4g} A={amplitude:.4g}"
+        scene[node].delete()
+        path = f"{node}/screw axis h={pitch:.4g} A={amplitude:.4g}"
         line = np.array([point - half * direction, point + half * direction])
-        self.meshcat[path].set_object(_line_object(line, TWIST_COLOUR))
+        scene[path].set_object(_line_object(line, TWIST_COLOUR))
         right, up = _view_basis()
         height = 0.7 * self.label_height
         flat = text_segments(f"H={pitch:.3g} A={amplitude:.3g}", height)
@@ -545,9 +576,7 @@ class Viewer:
         anchor = nearest - (0.35 * half if direction @ up < 0 else -0.35 * half) * direction
         width = float(flat[:, 0].max()) + 0.5 * height  # right-aligned, left of the axis
         caption = anchor + (flat[:, :1] - width) * right + flat[:, 1:] * up
-        self.meshcat[f"{ROOT}/twists/{name}/caption"].set_object(
-            _line_object(caption, TWIST_COLOUR)
-        )
+        scene[f"{node}/caption"].set_object(_line_object(caption, TWIST_COLOUR))
         return path
 
     def show_points(self, points: ArrayLike, name: str = "points", colour: int = 0x2060C0) -> None:
@@ -595,26 +624,12 @@ class Viewer:
         self.show(Q[0])
         paths = [f"{ROOT}/robot"]
         height = 0.9 * self.label_height
-        active = np.zeros(robot.n, dtype=bool)
-        active[robot.active_columns] = True
         sides = [0] + [(1 if k % 2 else -1) * ((k + 1) // 2) for k in range(1, len(Q))]
         for k, (q, side) in enumerate(zip(Q, sides, strict=True)):
             offset = side * spacing * self.extent * right
             node = f"{ROOT}/modes/{k + 1}"
             if k > 0:
-                points = robot.joint_positions(q) + offset
-                vertices, faces = _prisms(points, robot.link_radius)
-                self.meshcat[f"{node}/sticks"].set_object(
-                    mg.TriangularMeshGeometry(vertices, faces),
-                    mg.MeshLambertMaterial(color=MODE_COLOUR),
-                )
-                colours = np.where(active[:, None], [[0.85, 0.1, 0.1]], [[0.8, 0.8, 0.8]])
-                joints = mg.PointsGeometry(
-                    points.T.astype(np.float32), color=colours.T.astype(np.float32)
-                )
-                self.meshcat[f"{node}/joints"].set_object(
-                    mg.Points(joints, mg.PointsMaterial(size=4.0 * robot.link_radius * self.scale))
-                )
+                self._draw_copy(self.meshcat, node, q, offset, MODE_COLOUR)
                 paths.append(node)
             text = f"mode {k + 1}" + ("" if sigmas is None else f" s={sigmas[k]:.2g}")
             flat = text_segments(text, height)
@@ -627,6 +642,33 @@ class Viewer:
         reach = max(abs(side) for side in sides)
         self.set_camera(VIEW_FROM, CAMERA_DISTANCE * (1.0 + 0.8 * spacing * reach))
         return paths
+
+    def _draw_copy(
+        self,
+        scene: meshcat.Visualizer,
+        node: str,
+        q: NDArray[np.float64],
+        offset: NDArray[np.float64] | float,
+        colour: int,
+        opacity: float = 1.0,
+    ) -> None:
+        """A copy of the loop at q under node: its sticks as one mesh of square prisms of
+        the stick radius, its joints as points (active red, passive grey), moved by offset.
+        """
+        robot = self.robot
+        points = robot.joint_positions(q) + offset
+        vertices, faces = _prisms(points, robot.link_radius)
+        scene[f"{node}/sticks"].set_object(
+            mg.TriangularMeshGeometry(vertices, faces),
+            mg.MeshLambertMaterial(color=colour, opacity=opacity),
+        )
+        active = np.zeros(robot.n, dtype=bool)
+        active[robot.active_columns] = True
+        colours = np.where(active[:, None], [[0.85, 0.1, 0.1]], [[0.8, 0.8, 0.8]])
+        joints = mg.PointsGeometry(points.T.astype(np.float32), color=colours.T.astype(np.float32))
+        scene[f"{node}/joints"].set_object(
+            mg.Points(joints, mg.PointsMaterial(size=4.0 * robot.link_radius * self.scale))
+        )
 
     def play(
         self,
@@ -704,23 +746,71 @@ class Viewer:
                 self.show(Q[row])
             return rows
         animation = meshcat.animation.Animation(default_framerate=fps)
-        model, data = self.robot.model, self.visualizer.data
-        geometry, geometry_data = self.visual_model, self.visualizer.visual_data
-        nodes = [
-            self.visualizer.getViewerNodeName(g, pin.GeometryType.VISUAL)
-            for g in geometry.geometryObjects
-        ]
+        data, visual_data = self.visualizer.data, self.visualizer.visual_data
         for frame, row in enumerate(rows):
-            extras = self._extras(Q[row])  # runs forward kinematics on the viewer's data
-            pin.updateGeometryPlacements(model, data, geometry, geometry_data)
             with animation.at_frame(self.meshcat, frame) as node_frame:
-                for node, placement in zip(nodes, geometry_data.oMg, strict=True):
-                    node_frame[node].set_transform(placement.homogeneous)
-                for node, T in extras.items():
+                for node, T in self._transforms(Q[row], data, visual_data).items():
                     node_frame[node].set_transform(T)
         self.meshcat.set_animation(animation, play=True, repetitions=1)
         self.show(Q[rows[-1]])
         return rows
+
+    # ------------------------------------------------------------------ control
+
+    def control(self, q: ArrayLike | None = None, *, check_interference: bool = True) -> str:
+        """Serve the control page, from which a browser moves the active joints.
+
+        The page (at :attr:`control_url`) shows this scene beside one slider
+        and one numeric entry per active joint, ranging over the joint's limits
+        (else -pi..pi), and readouts of the configuration. Each move tracks the
+        loop from its current configuration to the new active angles on its
+        branch (:meth:`~lkm_pin.KnotManipulator.track`); a move that would
+        reach a singularity, an interference (unless ``check_interference`` is
+        False) or a joint limit stops at the last safe configuration, and the
+        page says why. The same server answers scripts: ``POST
+        {control_url}/active`` and ``GET {control_url}/state`` (see
+        :mod:`lkm_pin.view.control`); the state is also :attr:`controller`'s.
+        Calling it again starts over from q.
+
+        Args:
+            q: The closed configuration to start from (default home).
+            check_interference: Stop moves before two links would touch.
+
+        Returns:
+            The control page's URL.
+
+        Raises:
+            ViewerError: If this viewer connected to a server it did not start.
+            InputError: If q is not a closed configuration within the limits,
+                free of interference, where J_p is regular.
+        """
+        from .control import Controller
+
+        if self._server is None or self._server.control_zmq_url is None:
+            raise ViewerError(
+                "the control page is served by the viewer's own server: create the Viewer "
+                "without zmq_url"
+            )
+        self.stop_control()
+        self.controller = Controller(
+            self, q, check_interference, self._server.control_zmq_url, SERVER_TIMEOUT
+        )
+        url = self.control_url
+        assert url is not None
+        return url
+
+    @property
+    def control_url(self) -> str | None:
+        """Address of the control page while :meth:`control` serves it, else None."""
+        if self.controller is None:
+            return None
+        return self.url.removesuffix("/").removesuffix("static") + "control"
+
+    def stop_control(self) -> None:
+        """Stop serving the control page (the scene stays)."""
+        if self.controller is not None:
+            self.controller.close()
+            self.controller = None
 
     # ------------------------------------------------------------------ server
 
@@ -741,6 +831,7 @@ class Viewer:
 
     def close(self) -> None:
         """Stop the server this viewer started (a no-op for a server it connected to)."""
+        self.stop_control()
         with contextlib.suppress(Exception):
             self.meshcat.window.zmq_socket.close(linger=0)
         self._finalizer()
@@ -794,22 +885,27 @@ def _frame_rows(
     return np.asarray(rows, dtype=np.intp)
 
 
-def _current_axis(robot: KnotManipulator, data: pin.Data, i: int) -> NDArray[np.float64]:
-    """Joint i's axis in the fixed frame at the viewer's current kinematics (paper's sense)."""
-    j = robot.joint_ids[i]
-    subspace = np.asarray(data.joints[j].S).reshape(6, -1)[3:6, 0]
-    axis = data.oMi[j].rotation @ subspace
-    return -axis if robot.reversed_joints[i] else axis
+def _local_axes(robot: KnotManipulator) -> NDArray[np.float64]:
+    """Each joint's axis in its own frame, in the paper's sense (n, 3): a revolute joint's
+    motion subspace is constant in its frame."""
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, robot.to_pinocchio(None))
+    axes = []
+    for j, reversed_ in zip(robot.joint_ids, robot.reversed_joints, strict=True):
+        axis = np.asarray(data.joints[j].S).reshape(6, -1)[3:6, 0]
+        axes.append(-axis if reversed_ else axis)
+    return np.array(axes)
 
 
 def _rotation_from_z(axis: NDArray[np.float64]) -> NDArray[np.float64]:
-    """A rotation taking the z axis onto the unit vector axis."""
-    z = np.array([0.0, 0.0, 1.0])
-    v = np.cross(z, axis)
-    c = float(z @ axis)
-    if np.linalg.norm(v) < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    return np.asarray(pin.exp3(v / np.linalg.norm(v) * math.atan2(np.linalg.norm(v), c)))
+    """The smallest rotation taking the z axis onto the unit vector axis (Rodrigues)."""
+    x, y, z = (float(c) for c in axis)
+    if z < -1.0 + 1e-9:  # (nearly) opposite: a half turn about x
+        return np.diag([1.0, -1.0, -1.0])
+    k = 1.0 / (1.0 + z)
+    return np.array(
+        [[1.0 - k * x * x, -k * x * y, x], [-k * x * y, 1.0 - k * y * y, y], [-x, -y, z]]
+    )
 
 
 def find_chromium() -> str:
