@@ -137,6 +137,7 @@ class Stop:
     message: str
 
     def to_json(self) -> dict[str, str]:
+        """As the JSON interface answers it."""
         return {"reason": self.reason.value, "message": self.message}
 
 
@@ -154,6 +155,7 @@ class Move:
     stopped: Stop | None
 
     def to_json(self) -> dict[str, Any]:
+        """As the JSON interface answers it."""
         return {
             "configuration": [float(x) for x in self.configuration],
             "stopped": None if self.stopped is None else self.stopped.to_json(),
@@ -222,7 +224,9 @@ class Controller:
         try:  # a path of one row: all of the tracker's checks of its start
             robot.track(q0[self._columns][None, :], q0, self.check_interference)
         except TrackingError:
-            raise InputError("q", np.round(q0, 6).tolist(), "a configuration where J_p is regular")
+            raise InputError(
+                "q", np.round(q0, 6).tolist(), "a configuration where J_p is regular"
+            ) from None
         return q0.copy()
 
     def _check_angles(self, angles: object) -> NDArray[np.float64]:
@@ -246,7 +250,9 @@ class Controller:
         try:
             payload = json.loads(body)
         except (ValueError, UnicodeDecodeError) as exc:
-            raise InputError("body", _short(body.decode("utf-8", "replace")), f"JSON ({exc})")
+            raise InputError(
+                "body", _short(body.decode("utf-8", "replace")), f"JSON ({exc})"
+            ) from None
         if not isinstance(payload, dict):
             raise InputError("body", _short(payload), f"a JSON object {{{example}}}")
         unknown = sorted(set(payload) - set(keys))
@@ -307,8 +313,11 @@ class Controller:
         return Move(q.copy(), stop)
 
     def _last_safe(self, stop: TrackingError, q0: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Where a stopped move ends: the tracker's furthest configuration, except before an
-        interference, where it is the last path row at least :data:`BACK_OFF` L from contact.
+        """Where a stopped move ends: the last safe configuration.
+
+        That is the tracker's furthest configuration, except before an
+        interference, where it is the last path row at least :data:`BACK_OFF`
+        L from contact.
 
         The tracker stops within ``clearance_margin`` L of contact, and from
         there it refuses every step, whichever way (its clearance test bounds
@@ -482,7 +491,7 @@ class Controller:
     # ------------------------------------------------------------------ service
 
     def _serve(self, endpoint: str) -> None:
-        context = zmq.Context.instance()
+        context: zmq.Context = zmq.Context.instance()
         socket = context.socket(zmq.DEALER)
         socket.setsockopt(zmq.LINGER, 200)
         try:
@@ -537,9 +546,7 @@ class Controller:
         except Exception as exc:  # an answer, never a dead page
             message = " ".join(f"{type(exc).__name__}: {exc}".split())
             commands, status, reply = self._recorder.take(), b"500", {"error": message}
-        socket.send_multipart(
-            [b"answer", request, status, _json(reply), state, *commands]
-        )
+        socket.send_multipart([b"answer", request, status, _json(reply), state, *commands])
 
     def close(self) -> None:
         """Stop answering the page (it says so); the scene stays as it is."""

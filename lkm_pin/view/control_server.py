@@ -76,19 +76,19 @@ class ControlHub:
             self._changed(rest[0], rest[1:], None)
         elif kind == b"detach" and identity == self.controller:
             self.controller = None
-            for future in self._pending.values():
-                if not future.done():
-                    future.set_result((503, _error("the control page was stopped")))
+            for waiting in self._pending.values():
+                if not waiting.done():
+                    waiting.set_result((503, _error("the control page was stopped")))
             self._broadcast(json.dumps({"type": "detached"}))
         elif kind == b"update" and identity == self.controller:  # a move made from Python
             self._changed(rest[1], rest[2:], "python")
         elif kind == b"answer" and identity == self.controller:
             request, status, body, state, *commands = rest
-            future = self._pending.pop(request, None)
-            origin = self._origins.pop(request, None)
+            answered = self._pending.pop(request) if request in self._pending else None
+            origin = self._origins.pop(request) if request in self._origins else None
             self._changed(state, commands, origin)
-            if future is not None and not future.done():
-                future.set_result((int(status), body))
+            if answered is not None and not answered.done():
+                answered.set_result((int(status), body))
 
     def _changed(self, state: bytes, commands: list[bytes], origin: str | None) -> None:
         """Apply the scene commands, then tell every page the new state."""
@@ -99,8 +99,11 @@ class ControlHub:
             self._broadcast(self.state_message(origin))
 
     def state_message(self, origin: str | None) -> str:
+        """The text message that tells a page the current state and whose move made it."""
         assert self.state is not None
-        return f'{{"type": "state", "origin": {json.dumps(origin)}, "state": {self.state.decode()}}}'
+        return (
+            f'{{"type": "state", "origin": {json.dumps(origin)}, "state": {self.state.decode()}}}'
+        )
 
     def _apply(self, frames: list[bytes]) -> None:
         """One Meshcat command: recorded in the scene tree and sent to every websocket."""
@@ -154,10 +157,12 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
     tabs = itertools.count(1)
 
     def initialize(self, hub: ControlHub) -> None:  # Meshcat's __init__ took the bridge
+        """Take the hub (tornado passes the route's arguments)."""
         self.hub = hub
         self.tab = next(self.tabs)
 
     def open(self) -> None:
+        """Send the scene, then this tab's number and the state."""
         self.bridge.websocket_pool.add(self)
         self.bridge.send_scene(self)
         self.hub.pages.add(self)
@@ -168,6 +173,7 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
             self.write_message(json.dumps({"type": "detached"}))
 
     async def on_message(self, message: str | bytes) -> None:
+        """A move or an overlay toggle; answered after the state it leads to."""
         try:
             request = json.loads(message)
             kind = request["type"]
@@ -190,6 +196,7 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
             )
 
     def on_close(self) -> None:
+        """Forget the page."""
         self.bridge.websocket_pool.discard(self)
         self.hub.pages.discard(self)
 
@@ -198,25 +205,31 @@ class _JSONHandler(tornado.web.RequestHandler):
     """A JSON endpoint: errors are one-line JSON too."""
 
     def initialize(self, hub: ControlHub) -> None:
+        """Take the hub (tornado passes the route's arguments)."""
         self.hub = hub
 
     def set_default_headers(self) -> None:
+        """JSON, never cached."""
         self.set_header("Content-Type", "application/json")
         self.set_header("Cache-Control", "no-store")
 
     def write_error(self, status_code: int, **kwargs: Any) -> None:
+        """Tornado's own errors (405, 400 for unreadable requests) as one-line JSON."""
         self.finish(_error(f"{status_code} {self._reason}"))
 
     def fail(self, status: int, message: str) -> None:
+        """Answer with an error."""
         self.set_status(status)
         self.finish(_error(message))
 
     async def forward(self, kind: bytes, body: bytes) -> None:
+        """Answer with the controller's answer."""
         status, answer = await self.hub.ask(kind, body, "http")
         self.set_status(status)
         self.finish(answer)
 
     async def forward_body(self, kind: bytes) -> None:
+        """Forward a JSON body, once it is one."""
         media = self.request.headers.get("Content-Type", "").split(";")[0].strip().lower()
         if media != "application/json":
             return self.fail(
@@ -232,27 +245,37 @@ class _JSONHandler(tornado.web.RequestHandler):
 
 
 class StateHandler(_JSONHandler):
-    async def get(self) -> None:
+    """``GET /control/state``."""
+
+    async def get(self) -> None:  # noqa: D102
         await self.forward(b"state", b"")
 
 
 class ActiveHandler(_JSONHandler):
-    async def post(self) -> None:
+    """``POST /control/active``."""
+
+    async def post(self) -> None:  # noqa: D102
         await self.forward_body(b"active")
 
 
 class OverlaysHandler(_JSONHandler):
-    async def post(self) -> None:
+    """``POST /control/overlays``."""
+
+    async def post(self) -> None:  # noqa: D102
         await self.forward_body(b"overlays")
 
 
 class NotFoundHandler(_JSONHandler):
-    def prepare(self) -> None:
+    """Any other address under /control."""
+
+    def prepare(self) -> None:  # noqa: D102
         self.fail(404, f"no such address {self.request.path!r} (try /control, /control/state)")
 
 
 class PageHandler(tornado.web.RequestHandler):
-    def get(self) -> None:
+    """``GET /control``: the page."""
+
+    def get(self) -> None:  # noqa: D102
         self.set_header("Content-Type", "text/html; charset=utf-8")
         self.set_header("Cache-Control", "no-store")
         self.finish((PAGE / "index.html").read_bytes())

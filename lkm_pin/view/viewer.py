@@ -49,10 +49,10 @@ from ..inputs import as_real_array
 
 if TYPE_CHECKING:
     from ..analysis.dynamics import Simulation
-    from .control import Controller
     from ..analysis.modes import ModeSet
     from ..manipulator import KnotManipulator
     from ..screws import Twist
+    from .control import Controller
 
 #: Seconds to wait for a Meshcat server to start or answer.
 SERVER_TIMEOUT = 30.0
@@ -652,8 +652,10 @@ class Viewer:
         colour: int,
         opacity: float = 1.0,
     ) -> None:
-        """A copy of the loop at q under node: its sticks as one mesh of square prisms of
-        the stick radius, its joints as points (active red, passive grey), moved by offset.
+        """A copy of the loop at q under node, moved by offset.
+
+        Its sticks are one mesh of square prisms of the stick radius, its joints
+        points (active red, passive grey).
         """
         robot = self.robot
         points = robot.joint_positions(q) + offset
@@ -886,8 +888,10 @@ def _frame_rows(
 
 
 def _local_axes(robot: KnotManipulator) -> NDArray[np.float64]:
-    """Each joint's axis in its own frame, in the paper's sense (n, 3): a revolute joint's
-    motion subspace is constant in its frame."""
+    """Each joint's axis in its own frame, in the paper's sense (n, 3).
+
+    A revolute joint's motion subspace is constant in its own frame.
+    """
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, robot.to_pinocchio(None))
     axes = []

@@ -28,6 +28,7 @@
   const lkm = (window.lkm = {
     viewer, software, ready: false, detached: false, tab: null, state: null, answers: 0,
     latencies: [],
+    idle: () => inFlight === null && pending === null,
   });
   const statusLine = document.getElementById("status");
   let socket = null;
