@@ -14,7 +14,8 @@ Subcommands:
 * ``lkm modes A1 ... A6``: every assembly mode, certified complete.
 * ``lkm track``: follow a path of active angles, configurations out as CSV or JSON.
 * ``lkm singular``: singular values, determinant and condition of J_p.
-* ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop).
+* ``lkm view``: serve the manipulator in a Meshcat scene (``--animate``: a tracked loop;
+  ``--control``: a page with a slider per active joint that moves it).
 * ``lkm snapshot FILE.png``: render that scene with headless Chromium.
 * ``lkm workspace``: sample the end-effector workspace, print its summary, plot it.
 * ``lkm knots``: the catalogue; ``lkm identify FILE``: the knot type of a polygon.
@@ -57,6 +58,7 @@ from ..screws import Twist
 from .contract import (
     EXIT_STOPPED,
     OneLineParser,
+    UsageError,
     interrupt_pending,
     interrupt_status,
     interrupt_words,
@@ -602,13 +604,40 @@ def _show_options(robot: KnotManipulator, viewer: Viewer, args: argparse.Namespa
         viewer.show_twist(_twist(robot, args.twist, args.q))
 
 
+def _check_control_options(args: argparse.Namespace) -> None:
+    """Options that cannot go with --control, or without it (--animate: the parser refuses)."""
+    if not args.control:
+        if args.no_interference:
+            raise UsageError("lkm view", "argument --no-interference: only with --control")
+        return
+    # --twist: its axis would stay where the loop started; --zmq-url: the page needs our server
+    for option, given in (("--twist", args.twist), ("--zmq-url", args.zmq_url)):
+        if given is not None:
+            raise UsageError("lkm view", f"argument {option}: not allowed with argument --control")
+
+
+def _serve_control(viewer: Viewer, args: argparse.Namespace) -> str:
+    """Serve the control page from --q (default home); the lines that say where."""
+    try:
+        url = viewer.control(args.q, check_interference=not args.no_interference)
+    except InputError as exc:
+        if exc.name != "q":
+            raise
+        raise InputError("--q", " ".join(f"{x:g}" for x in args.q or ()), exc.expected) from None
+    return f"Control page at {url}\nMeshcat scene at {viewer.url}\nCtrl-C to stop"
+
+
 def cmd_view(args: argparse.Namespace) -> int:
-    """Serve the manipulator in a Meshcat scene until Ctrl-C."""
+    """Serve the manipulator in a Meshcat scene (or its control page) until Ctrl-C."""
     from ..view import wait_forever
 
+    _check_control_options(args)
     robot, viewer = _viewer_for(args)
     with viewer:
         _show_options(robot, viewer, args)
+        if args.control:
+            wait_forever(viewer, _serve_control(viewer, args), stop=interrupt_pending)
+            return 0
         note = ""
         if args.animate:
             path = robot.track(robot.demo_path(args.rows))
@@ -1124,8 +1153,17 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument(
         "--q", type=float, nargs="+", default=None, help="a closed configuration to show"
     )
-    view.add_argument(
+    shown = view.add_mutually_exclusive_group()
+    shown.add_argument(
         "--animate", action="store_true", help="play a tracked demonstration loop of active motion"
+    )
+    shown.add_argument(
+        "--control", action="store_true", help="serve a page with a slider per active joint"
+    )
+    view.add_argument(
+        "--no-interference",
+        action="store_true",
+        help="with --control: do not stop moves before links touch",
     )
     view.add_argument("--rows", type=int, default=120, help="configurations of the animation")
     view.add_argument("--fps", type=float, default=30.0, help="animation frame rate")

@@ -10,7 +10,7 @@
 (function () {
   // A software WebGL (SwiftShader, llvmpipe: headless browsers, machines without a
   // GPU) spends most of a frame on multisampling; there the scene is drawn without it
-  // (measured: 300 -> 140 ms a frame on two cores at 1280 x 800).
+  // (measured: 300 -> 150 ms a frame on two cores at 1280 x 800) ...
   const software = (() => {
     const gl = document.createElement("canvas").getContext("webgl");
     const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
@@ -25,6 +25,23 @@
     };
   }
   const viewer = new MeshCat.Viewer(document.getElementById("scene"));
+  if (software) {
+    // ... and on per-pixel (Phong) lighting: per-vertex (Lambert) halves a frame again.
+    const handle = viewer.handle_command.bind(viewer);
+    viewer.handle_command = (command) => {
+      handle(command);
+      if (command.type !== "set_object") return;
+      viewer.scene.traverse((object) => {
+        const m = object.material;
+        if (!object.isMesh || !m || !m.isMeshPhongMaterial) return;
+        object.material = new MeshCat.THREE.MeshLambertMaterial({
+          color: m.color, opacity: m.opacity, transparent: m.transparent, side: m.side,
+          vertexColors: m.vertexColors,
+        });
+        m.dispose();
+      });
+    };
+  }
   const lkm = (window.lkm = {
     viewer, software, ready: false, detached: false, tab: null, state: null, answers: 0,
     latencies: [],
@@ -120,7 +137,7 @@
   function flush() {
     if (pending === null) return;
     const angles = base.map((a, k) => (k in overrides ? overrides[k] : a));
-    inFlight = { seq: ++seq, time: pending.time, sent: { ...overrides } };
+    inFlight = { seq: ++seq, time: pending.time, sent: { ...overrides }, at: performance.now() };
     pending = null;
     send({ type: "move", seq: inFlight.seq, angles });
   }
@@ -226,7 +243,8 @@
         const frame = performance.now();
         requestAnimationFrame(() => {
           lkm.latencies.push({
-            seq: move.seq, applied: applied - move.time, frame: frame - move.time,
+            seq: move.seq, sent: move.at - move.time, applied: applied - move.time,
+            frame: frame - move.time,
             next: performance.now() - move.time, stopped: message.body.stopped !== null,
           });
         });
