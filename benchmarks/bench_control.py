@@ -36,12 +36,12 @@ import statistics
 from pathlib import Path
 
 import numpy as np
+from bench_engine import unit_calls
+from timing import median_time
 
 import lkm_pin
-from bench_engine import unit_calls
 from lkm_pin.view import Viewer, find_chromium
 from lkm_pin.view.viewer import CHROMIUM_FLAGS
-from timing import median_time
 
 #: Step of a move [rad] and the slider's thumb width [px] (the value is at its centre).
 STEP = 0.05

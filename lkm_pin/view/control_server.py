@@ -164,7 +164,7 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
     def open(self) -> None:
         """Send the scene, then this tab's number and the state."""
         # A move's answer is some fifty small messages: with Nagle's algorithm the
-        # last of them waits for the page's delayed ACK (measured from a script: 52 -> 12 ms a move).
+        # last of them waits for the page's delayed ACK (from a script: 52 -> 12 ms a move).
         self.set_nodelay(True)
         self.bridge.websocket_pool.add(self)
         self.bridge.send_scene(self)
