@@ -168,6 +168,7 @@ def main() -> None:
     for key, what in (
         ("applied", "the same, Meshcat's render taken out [ms]"),
         ("sent", "  of which input event -> move sent [ms]"),
+        ("first", "  input event -> first message of the answer [ms]"),
     ):
         median, p95 = _percentiles([m[key] for m in bare])
         print(f"{what:54s} {median:9.2f} {p95:9.2f} {median / unit_ms:14.0f}")

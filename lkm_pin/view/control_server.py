@@ -39,6 +39,9 @@ from zmq.eventloop.zmqstream import ZMQStream
 PAGE = Path(__file__).with_name("control_page")
 #: Seconds to wait for the controller's answer.
 ANSWER_TIMEOUT = 60.0
+#: First byte of a control page's message of several Meshcat commands, each after its
+#: length (4 bytes, little-endian). A Meshcat command never starts with it (it is a map).
+BATCH = b"\x00"
 #: Largest request body accepted [bytes].
 MAX_BODY = 64 * 1024
 
@@ -92,8 +95,18 @@ class ControlHub:
 
     def _changed(self, state: bytes, commands: list[bytes], origin: str | None) -> None:
         """Apply the scene commands, then tell every page the new state."""
-        for k in range(0, len(commands) - 2, 3):
-            self._apply(commands[k : k + 3])
+        blobs = [self._record(commands[k : k + 3]) for k in range(0, len(commands) - 2, 3)]
+        if blobs:
+            # A Meshcat page takes the commands one message each; a control page takes
+            # them as one message (one task in the browser instead of fifty).
+            batch = BATCH + b"".join(len(b).to_bytes(4, "little") + b for b in blobs)
+            for websocket in list(self.bridge.websocket_pool):
+                with contextlib.suppress(tornado.websocket.WebSocketClosedError):
+                    if websocket in self.pages:
+                        websocket.write_message(batch, binary=True)
+                    else:
+                        for blob in blobs:
+                            websocket.write_message(blob, binary=True)
         if state:
             self.state = state
             self._broadcast(self.state_message(origin))
@@ -105,8 +118,8 @@ class ControlHub:
             f'{{"type": "state", "origin": {json.dumps(origin)}, "state": {self.state.decode()}}}'
         )
 
-    def _apply(self, frames: list[bytes]) -> None:
-        """One Meshcat command: recorded in the scene tree and sent to every websocket."""
+    def _record(self, frames: list[bytes]) -> bytes:
+        """One Meshcat command recorded in the scene tree (as meshcat's bridge does); its data."""
         cmd, path_bytes, data = frames
         path = [p for p in path_bytes.decode().split("/") if p]
         if cmd == b"set_transform":
@@ -123,9 +136,7 @@ class ControlHub:
                     del parent[path[-1]]
             else:
                 self.bridge.tree = SceneTree()
-        for websocket in list(self.bridge.websocket_pool):
-            with contextlib.suppress(tornado.websocket.WebSocketClosedError):
-                websocket.write_message(data, binary=True)
+        return data
 
     def _broadcast(self, text: str) -> None:
         for page in list(self.pages):

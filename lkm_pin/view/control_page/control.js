@@ -243,7 +243,8 @@
         const frame = performance.now();
         requestAnimationFrame(() => {
           lkm.latencies.push({
-            seq: move.seq, sent: move.at - move.time, applied: applied - move.time,
+            seq: move.seq, sent: move.at - move.time, first: move.first - move.time,
+            applied: applied - move.time,
             frame: frame - move.time,
             next: performance.now() - move.time, stopped: message.body.stopped !== null,
           });
@@ -257,8 +258,19 @@
     socket = new WebSocket(`ws://${location.host}/control/ws`);
     socket.binaryType = "arraybuffer";
     socket.onmessage = (event) => {
+      if (inFlight !== null && inFlight.first === undefined) inFlight.first = performance.now();
       if (typeof event.data !== "string") {
-        viewer.handle_command_bytearray(new Uint8Array(event.data));
+        const bytes = new Uint8Array(event.data);
+        if (bytes[0] !== 0) {
+          viewer.handle_command_bytearray(bytes);  // one command (Meshcat's own messages)
+          return;
+        }
+        const view = new DataView(event.data);  // 0, then (uint32 length, command) ...
+        for (let at = 1; at < bytes.length;) {
+          const length = view.getUint32(at, true);
+          viewer.handle_command_bytearray(bytes.subarray(at + 4, at + 4 + length));
+          at += 4 + length;
+        }
         return;
       }
       const message = JSON.parse(event.data);
