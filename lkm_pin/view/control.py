@@ -37,7 +37,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import queue
 import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -67,8 +66,6 @@ BACK_OFF = 2.0 * DEFAULT_SETTINGS.clearance_margin
 ANGLE_RANGE = 2.0 * math.pi
 #: The velocity ellipsoid is drawn as the end-effector's displacements over this time [s].
 ELLIPSOID_TIME = 0.2
-#: How often the controller's thread looks for moves made from Python [ms].
-POLL_MS = 20
 #: Colours (0xRRGGBB) and opacities of the overlays.
 ELLIPSOID_COLOUR = 0x2080E0
 GHOST_COLOUR = 0x9050D0
@@ -199,7 +196,11 @@ class Controller:
         self._readouts: dict[str, Any] = {}
         self._overlay_readouts: dict[str, Any] = {}
         self._settle(self._q, None)
-        self._outbox: queue.Queue[list[bytes]] = queue.Queue()
+        # Changes made from Python reach the controller's thread (which alone talks to
+        # the server) through an in-process socket, so that it waits on both at once.
+        self._inbox = f"inproc://lkm-control-{id(self)}"
+        self._wake: zmq.Socket = zmq.Context.instance().socket(zmq.PULL)
+        self._wake.bind(self._inbox)
         self._closing = threading.Event()
         self._attached = threading.Event()
         self._failure: str | None = None
@@ -289,7 +290,19 @@ class Controller:
 
     def _publish(self, reply: dict[str, Any]) -> None:
         """Send a change made from Python to the server (by the controller's thread)."""
-        self._outbox.put([b"update", _json(reply), self._state_bytes(), *self._recorder.take()])
+        self._tell([b"update", _json(reply), self._state_bytes(), *self._recorder.take()])
+
+    def _tell(self, frames: list[bytes]) -> None:
+        """Hand frames to the controller's thread, which sends them to the server."""
+        if not self._thread.is_alive():
+            return  # stopped (the page says so): nothing to update
+        push: zmq.Socket = zmq.Context.instance().socket(zmq.PUSH)
+        push.setsockopt(zmq.LINGER, 1000)
+        try:
+            push.connect(self._inbox)
+            push.send_multipart(frames, flags=zmq.NOBLOCK)
+        finally:
+            push.close()
 
     def _move(self, target: NDArray[np.float64]) -> Move:
         robot = self.robot
@@ -500,20 +513,22 @@ class Controller:
                 socket.send_multipart([b"attach", self._state_bytes(), *self._recorder.take()])
             poller = zmq.Poller()
             poller.register(socket, zmq.POLLIN)
+            poller.register(self._wake, zmq.POLLIN)
             while not self._closing.is_set():
-                if poller.poll(POLL_MS):
+                ready = dict(poller.poll())
+                if socket in ready:
                     self._answer(socket, socket.recv_multipart())
-                while True:
-                    try:
-                        socket.send_multipart(self._outbox.get_nowait())
-                    except queue.Empty:
-                        break
+                if self._wake in ready:
+                    frames = self._wake.recv_multipart()
+                    if frames != [b"close"]:
+                        socket.send_multipart(frames)
             with contextlib.suppress(zmq.ZMQError):
                 socket.send_multipart([b"detach"])
         except zmq.ZMQError as exc:  # the server went away
             self._failure = str(exc)
         finally:
             socket.close()
+            self._wake.close()
 
     def _answer(self, socket: zmq.Socket, frames: list[bytes]) -> None:
         if frames[0] == b"attached":
@@ -552,6 +567,8 @@ class Controller:
         """Stop answering the page (it says so); the scene stays as it is."""
         self._closing.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            with contextlib.suppress(zmq.ZMQError):
+                self._tell([b"close"])
             self._thread.join(timeout=5)
 
     def __repr__(self) -> str:
