@@ -82,6 +82,29 @@ def test_too_large_a_radius_is_rejected_with_the_largest_that_fits(paper_knot):
     lkm_pin.KnotManipulator(paper_knot, link_radius=24.9)  # fits
 
 
+def test_a_stop_before_contact_can_be_left_but_not_passed(paper_robot):
+    """From the furthest point before contact the way back is tracked, the way on is not."""
+    path = np.linspace(0.0, 1.0, 101)[:, None] * TOWARD_COLLISION
+    with pytest.raises(TrackingError) as info:
+        paper_robot.track(path)
+    q = np.asarray(info.value.last_configuration)
+    r = paper_robot.link_radius
+    margin = DEFAULT_SETTINGS.clearance_margin * paper_robot.knot.scale
+    gap = min(stick_distances(paper_robot, q).values()) - 2 * r
+    assert 0.0 < gap < margin  # within the margin, where every step used to be refused
+    start = q[paper_robot.active_columns]
+    back = paper_robot.track(paper_robot.line_path(np.zeros(6), rows=60, start=start), q)
+    assert np.abs(back[-1]).max() < 1e-9  # home again: the same branch
+    gaps = [min(stick_distances(paper_robot, row).values()) - 2 * r for row in back]
+    assert min(gaps) == pytest.approx(gap, rel=1e-9) and gaps[1] > gap  # leaving at once
+    onward = start + np.linspace(0.0, 0.05, 11)[:, None] * TOWARD_COLLISION
+    with pytest.raises(TrackingError) as again:
+        paper_robot.track(onward, q)
+    assert again.value.reason is StopReason.INTERFERENCE and again.value.links == ("GH", "KL")
+    stopped = np.asarray(again.value.last_configuration)
+    assert 0.0 < min(stick_distances(paper_robot, stopped).values()) - 2 * r <= gap + 1e-12
+
+
 def test_tracking_stops_before_links_touch(paper_robot):
     """Driven towards a collision, tracking stops with the pair; nothing touched on the way."""
     path = np.linspace(0.0, 1.0, 101)[:, None] * TOWARD_COLLISION

@@ -1440,6 +1440,9 @@ struct Tracker {
   bool check_interference;
   Clearance clearance;
   double since = 0.0, diameter = 0.0, turned = 0.0, margin;
+  // Within the margin of contact a step is taken only if it leads away from it
+  // (see step); approaching records that the last one refused did not.
+  bool leaving = false, approaching = false;
   Mat6x J, Ja;
   Eigen::PartialPivLU<Mat6> lu;
   Mat6 reference;
@@ -1503,6 +1506,7 @@ struct Tracker {
     while (true) {
       const VecX goal =
           done + piece >= 1.0 ? target : VecX(start + (done + piece) * (target - start));
+      leaving = check_interference && clearance.distance < margin;
       if (step(goal)) {
         done += piece;
         if (done >= 1.0) return true;
@@ -1514,8 +1518,12 @@ struct Tracker {
         return false;
       }
       if (cause == StopCause::clearance && clearance.distance < margin) {
-        reason = StopReason::interference;
-        return false;
+        if (!leaving) continue;  // now within the margin: the same step, as a way out
+        if (approaching) {
+          reason = StopReason::interference;
+          return false;
+        }
+        // Away from contact, but too long a step to rule out passing through: halve.
       }
       piece /= 2.0;
       if (piece < std::pow(0.5, s.max_halvings)) {
@@ -1551,7 +1559,8 @@ struct Tracker {
     const double predicted_turn = std::max(predicted.cwiseAbs().maxCoeff(), d_active.cwiseAbs().maxCoeff());
     if ((1.0 - s.correction_ratio) * predicted_turn - s.absolute_step > s.max_joint_step)
       return fail(StopCause::joint_step, predicted_turn);
-    if (check_interference &&
+    if (leaving && since > 0.0) clearance = e.measure(angles), since = 0.0;
+    if (check_interference && !leaving &&
         may_touch(predicted.cwiseAbs().sum() + d_active.cwiseAbs().sum(), s.predicted_share))
       return fail(StopCause::clearance);
     VecX an = angles;
@@ -1585,7 +1594,19 @@ struct Tracker {
     const VecX motion = (an - angles).cwiseAbs();
     if (motion.maxCoeff() > s.max_joint_step) return fail(StopCause::joint_step, motion.maxCoeff());
     const double moved = motion.sum();
-    if (check_interference && may_touch(moved, 1.0)) return fail(StopCause::clearance);
+    Clearance end;
+    if (leaving) {
+      // Near contact the motion bound alone refuses every step, whichever way it
+      // goes. A step whose end is further from contact is safe if it is short
+      // enough that the clearance, which changes by at most reach * moved along
+      // it, cannot reach zero between two positive ends: reach * moved < d0 + d1.
+      end = e.measure(an);
+      approaching = !(end.distance > clearance.distance);
+      if (approaching || reach() * moved >= s.predicted_share * (clearance.distance + end.distance))
+        return fail(StopCause::clearance);
+    } else if (check_interference && may_touch(moved, 1.0)) {
+      return fail(StopCause::clearance);
+    }
     double correction_size = 0.0;
     for (int k = 0; k < 6; ++k)
       correction_size =
@@ -1613,8 +1634,9 @@ struct Tracker {
     if (exact) reference = jp, s_max = values[0], s_min = values[5], sigma = sg;
     angles.swap(an);
     J = Jn, Ja = e.columns(Jn, e.active_), lu = lun;
+    if (leaving) clearance = end, since = 0.0;
     if (check_interference) {
-      since += moved;
+      if (!leaving) since += moved;
       turned += moved;
       if (turned > s.remeasure_turn) diameter = e.diameter_here(), turned = 0.0;
     }

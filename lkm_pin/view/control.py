@@ -49,7 +49,6 @@ import umsgpack
 import zmq
 from numpy.typing import ArrayLike, NDArray
 
-from ..engine import DEFAULT_SETTINGS
 from ..errors import InputError, StopReason, TrackingError, ViewerError
 from ..inputs import check_flag
 
@@ -59,9 +58,6 @@ if TYPE_CHECKING:
 
 #: Largest change of an active angle between two rows of a tracked move [rad].
 MOVE_STEP = 0.02
-#: A move stopped by an interference ends at least this far from contact [longest stick]:
-#: twice the tracker's clearance margin.
-BACK_OFF = 2.0 * DEFAULT_SETTINGS.clearance_margin
 #: Largest |target| of an active joint without limits [rad] (the slider spans -pi..pi).
 ANGLE_RANGE = 2.0 * math.pi
 #: The velocity ellipsoid is drawn as the end-effector's displacements over this time [s].
@@ -318,32 +314,12 @@ class Controller:
             try:
                 q = robot.track(path, q0, self.check_interference)[-1]
             except TrackingError as exc:
-                q = self._last_safe(exc, q0)
+                q = np.asarray(exc.last_configuration, dtype=float)
                 stop = Stop(exc.reason, exc.detail)
             self._direction = delta / float(np.linalg.norm(delta))
         self._moves += 1
         self._settle(q, stop)
         return Move(q.copy(), stop)
-
-    def _last_safe(self, stop: TrackingError, q0: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Where a stopped move ends: the last safe configuration.
-
-        That is the tracker's furthest configuration, except before an
-        interference, where it is the last path row at least :data:`BACK_OFF`
-        L from contact.
-
-        The tracker stops within ``clearance_margin`` L of contact, and from
-        there it refuses every step, whichever way (its clearance test bounds
-        the motion, not its direction); a row further back lets the next move
-        leave. Rows are at most :data:`MOVE_STEP` apart.
-        """
-        if stop.reason is not StopReason.INTERFERENCE:
-            return np.asarray(stop.last_configuration, dtype=float)
-        room = BACK_OFF * self.robot.knot.scale
-        for q in np.asarray(stop.configurations)[::-1]:
-            if self.robot.clearance(q).distance >= room:
-                return np.array(q, dtype=float)
-        return q0
 
     def _settle(self, q: NDArray[np.float64], stop: Stop | None) -> None:
         """Make q current: its readouts, and the commands that draw it and its overlays."""
