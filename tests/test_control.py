@@ -195,6 +195,7 @@ BAD_BODIES = [
     (b'{"angles": [0, 0, NaN, 0, 0, 0]}', "angles[2]"),
     (b'{"angles": [0, 0, 0, Infinity, 0, 0]}', "angles[3]"),
     (b'{"angles": [0, 0, 0, 0, 1e9, 0]}', "a target of K within +-6.283 rad"),
+    (b"[" * 5000 + b"]" * 5000, "not JSON"),  # nested too deep for the parser
 ]
 
 
@@ -331,10 +332,14 @@ def test_without_a_controller_the_interface_says_so(paper_robot):
 
 
 def test_control_checks_its_start_and_its_server(control, paper_robot):
+    url = control.control_url
+    _move(url, [0.02, 0, 0, 0, 0, 0])
+    before = _state(url)
     with pytest.raises(InputError, match="q"):
         control.control(np.ones(3))
     with pytest.raises(InputError, match="closed"):
         control.control(np.full(12, 0.3))
+    assert _state(url) == before  # a start refused leaves the page as it was
     q = paper_robot.solve_closure([0.05, 0, 0, 0, 0, 0])
     assert np.allclose(_state(control.control(q))["configuration"], q)
     with pytest.raises(InputError, match="angles"):
@@ -342,3 +347,136 @@ def test_control_checks_its_start_and_its_server(control, paper_robot):
     with Viewer(paper_robot, zmq_url=control._server.zmq_url) as other:
         with pytest.raises(ViewerError, match="own server"):
             other.control()
+
+
+def test_moves_from_python_and_http_at_once_reach_the_pages_in_order(control):
+    """Whoever moves, the pages see the states in the order they were made, ending at the last."""
+    import tornado.websocket
+
+    url = control.control_url
+    _move(url, np.zeros(6))
+
+    async def watch(moves: int) -> list[dict]:
+        page = await tornado.websocket.websocket_connect(url.replace("http://", "ws://") + "/ws")
+
+        async def next_state() -> dict:
+            while True:
+                message = await asyncio.wait_for(page.read_message(), 30)
+                if isinstance(message, str) and json.loads(message)["type"] == "state":
+                    return json.loads(message)["state"]
+
+        def from_python() -> None:
+            for k in range(moves):
+                control.controller.move([0.001 * k, 0, 0, 0, 0, 0])
+
+        def over_http() -> None:
+            for k in range(moves):
+                _move(url, [0, 0.001 * k, 0, 0, 0, 0])
+
+        threads = [threading.Thread(target=from_python), threading.Thread(target=over_http)]
+        for thread in threads:
+            thread.start()
+        for thread in threads:
+            await asyncio.to_thread(thread.join)
+        _move(url, np.zeros(6))  # one more, after all of them
+        final = _state(url)["moves"]
+        states = [await next_state()]
+        while states[-1]["moves"] < final:
+            states.append(await next_state())
+        page.close()
+        return states
+
+    states = asyncio.run(watch(20))
+    counts = [state["moves"] for state in states]
+    assert counts == sorted(set(counts)), counts  # never an older state after a newer one
+    assert states[-1]["configuration"] == _state(url)["configuration"]
+
+
+def test_a_foreign_host_is_refused(control):
+    """A page whose name was made to point here (DNS rebinding) still sends its own Host."""
+    url = control.control_url
+    port = url.split(":")[2].split("/")[0]
+    for method, path, body in (("GET", "/control/state", None), ("POST", "/control/active", b"{}")):
+        request = urllib.request.Request(
+            f"http://127.0.0.1:{port}{path}",
+            data=body,
+            method=method,
+            headers={"Host": f"evil.example:{port}", "Content-Type": "application/json"},
+        )
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(request, timeout=30)
+        assert refused.value.code == 403
+        assert "evil.example" in json.loads(refused.value.read())["error"]
+    for name in ("localhost", "127.0.0.1"):
+        request = urllib.request.Request(f"http://127.0.0.1:{port}/control/state")
+        request.add_header("Host", f"{name}:{port}")
+        with urllib.request.urlopen(request, timeout=30) as answer:
+            assert answer.status == 200
+
+    import tornado.httpclient
+    import tornado.websocket
+
+    async def socket(host: str) -> int:
+        request = tornado.httpclient.HTTPRequest(
+            f"ws://127.0.0.1:{port}/control/ws", headers={"Host": host}
+        )
+        try:
+            connection = await tornado.websocket.websocket_connect(request)
+        except tornado.httpclient.HTTPClientError as error:
+            return error.code
+        connection.close()
+        return 101
+
+    assert asyncio.run(socket(f"evil.example:{port}")) == 403
+    assert asyncio.run(socket(f"127.0.0.1:{port}")) == 101
+
+
+def test_a_page_socket_refuses_garbage_and_stays_open(control):
+    import tornado.websocket
+
+    url = control.control_url
+
+    async def talk() -> list[dict]:
+        page = await tornado.websocket.websocket_connect(url.replace("http://", "ws://") + "/ws")
+        answers = []
+        for garbage in ("nope", "[" * 5000 + "]" * 5000, "[1, 2]", '{"seq": 1}'):
+            page.write_message(garbage)
+            while True:
+                message = await asyncio.wait_for(page.read_message(), 30)
+                if isinstance(message, str) and json.loads(message)["type"] == "error":
+                    answers.append(json.loads(message))
+                    break
+        page.write_message(json.dumps({"type": "move", "seq": 3, "angles": [1, 2]}))
+        while True:
+            message = json.loads(await asyncio.wait_for(page.read_message(), 30))
+            if message["type"] == "answer":
+                answers.append(message)
+                break
+        page.close()
+        return answers
+
+    answers = asyncio.run(talk())
+    assert [a["error"] for a in answers[:4]] == ["not a control message"] * 4
+    assert answers[4]["status"] == 400 and "6 finite numbers" in answers[4]["body"]["error"]
+
+
+def test_a_page_opened_after_the_control_stopped_is_told(paper_robot):
+    import tornado.websocket
+
+    with Viewer(paper_robot) as viewer:
+        url = viewer.control()
+        viewer.stop_control()
+
+        async def first_texts() -> list[str]:
+            page = await tornado.websocket.websocket_connect(
+                url.replace("http://", "ws://") + "/ws"
+            )
+            kinds = []
+            while "detached" not in kinds:
+                message = await asyncio.wait_for(page.read_message(), 30)
+                if isinstance(message, str):
+                    kinds.append(json.loads(message)["type"])
+            page.close()
+            return kinds
+
+        assert asyncio.run(first_texts())[-1] == "detached"

@@ -50,9 +50,10 @@ import zmq
 from numpy.typing import ArrayLike, NDArray
 
 from ..errors import InputError, StopReason, TrackingError, ViewerError
-from ..inputs import check_flag
+from ..inputs import as_real_array, check_flag
 
 if TYPE_CHECKING:
+    from ..manipulator import KnotManipulator
     from ..screws import Twist
     from .viewer import Viewer
 
@@ -187,10 +188,11 @@ class Controller:
         self._overlays = dict.fromkeys(OVERLAYS, False)
         self._direction: NDArray[np.float64] | None = None
         self._moves = 0
-        self._q = self._check_start(q)
+        self._q = self.check_start(robot, q, self.check_interference)
         self._stopped: Stop | None = None
         self._readouts: dict[str, Any] = {}
         self._overlay_readouts: dict[str, Any] = {}
+        self._scene["lkm/overlays"].delete()  # a previous controller's
         self._settle(self._q, None)
         # Changes made from Python reach the controller's thread (which alone talks to
         # the server) through an in-process socket, so that it waits on both at once.
@@ -200,6 +202,7 @@ class Controller:
         self._closing = threading.Event()
         self._attached = threading.Event()
         self._failure: str | None = None
+        self._sent = b""  # the last state sent to the server
         self._thread = threading.Thread(
             target=self._serve, args=(endpoint,), name="lkm-control", daemon=True
         )
@@ -213,13 +216,20 @@ class Controller:
 
     # ------------------------------------------------------------------ inputs
 
-    def _check_start(self, q: ArrayLike | None) -> NDArray[np.float64]:
-        robot = self.robot
-        q0 = np.zeros(robot.n) if q is None else np.asarray(q, dtype=float)
+    @staticmethod
+    def check_start(
+        robot: KnotManipulator, q: ArrayLike | None, check_interference: bool
+    ) -> NDArray[np.float64]:
+        """The start configuration (default home), if moves can start there.
+
+        Raises:
+            InputError: Saying why not.
+        """
+        q0 = np.zeros(robot.n) if q is None else as_real_array(q)
         if q0.shape != (robot.n,):
             raise InputError("q", q, f"{robot.n} joint angles, loop order [rad]")
         try:  # a path of one row: all of the tracker's checks of its start
-            robot.track(q0[self._columns][None, :], q0, self.check_interference)
+            robot.track(q0[robot.active_columns][None, :], q0, check_interference)
         except TrackingError:
             raise InputError(
                 "q", np.round(q0, 6).tolist(), "a configuration where J_p is regular"
@@ -246,7 +256,7 @@ class Controller:
         example = ", ".join(f'"{k}": ...' for k in keys)
         try:
             payload = json.loads(body)
-        except (ValueError, UnicodeDecodeError) as exc:
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
             raise InputError(
                 "body", _short(body.decode("utf-8", "replace")), f"JSON ({exc})"
             ) from None
@@ -285,18 +295,23 @@ class Controller:
             self._publish(self.state())
 
     def _publish(self, reply: dict[str, Any]) -> None:
-        """Send a change made from Python to the server (by the controller's thread)."""
-        self._tell([b"update", _json(reply), self._state_bytes(), *self._recorder.take()])
+        """Have the controller's thread tell the server of a change made from Python.
 
-    def _tell(self, frames: list[bytes]) -> None:
-        """Hand frames to the controller's thread, which sends them to the server."""
+        The thread alone sends to the server, and takes the scene commands and
+        the state under the lock when it sends, so that the server gets every
+        change in the order it was made, whoever made it.
+        """
+        self._tell(b"update")
+
+    def _tell(self, word: bytes) -> None:
+        """Wake the controller's thread with a word ("update" or "close")."""
         if not self._thread.is_alive():
             return  # stopped (the page says so): nothing to update
         push: zmq.Socket = zmq.Context.instance().socket(zmq.PUSH)
         push.setsockopt(zmq.LINGER, 1000)
         try:
             push.connect(self._inbox)
-            push.send_multipart(frames, flags=zmq.NOBLOCK)
+            push.send(word, flags=zmq.NOBLOCK)
         finally:
             push.close()
 
@@ -483,10 +498,15 @@ class Controller:
         context: zmq.Context = zmq.Context.instance()
         socket = context.socket(zmq.DEALER)
         socket.setsockopt(zmq.LINGER, 200)
+        # A server that has gone takes nothing: a send gives up (zmq.Again) after a
+        # second instead of queueing for ever.
+        socket.setsockopt(zmq.IMMEDIATE, 1)
+        socket.setsockopt(zmq.SNDTIMEO, 1000)
         try:
             socket.connect(endpoint)
             with self._lock:
-                socket.send_multipart([b"attach", self._state_bytes(), *self._recorder.take()])
+                self._sent = self._state_bytes()
+                self._send(socket, [b"attach", self._sent, *self._recorder.take()])
             poller = zmq.Poller()
             poller.register(socket, zmq.POLLIN)
             poller.register(self._wake, zmq.POLLIN)
@@ -494,17 +514,26 @@ class Controller:
                 ready = dict(poller.poll())
                 if socket in ready:
                     self._answer(socket, socket.recv_multipart())
-                if self._wake in ready:
-                    frames = self._wake.recv_multipart()
-                    if frames != [b"close"]:
-                        socket.send_multipart(frames)
-            with contextlib.suppress(zmq.ZMQError):
-                socket.send_multipart([b"detach"])
-        except zmq.ZMQError as exc:  # the server went away
+                if self._wake in ready and self._wake.recv() == b"update":
+                    with self._lock:  # several changes may have been told at once
+                        state, commands = self._state_bytes(), self._recorder.take()
+                        if commands or state != self._sent:
+                            self._send(socket, [b"update", state, *commands])
+                            self._sent = state
+        except zmq.ZMQError as exc:  # the server went away, or does not take messages
             self._failure = str(exc)
+        except Exception as exc:  # a bug: say so, and let the server know below
+            self._failure = " ".join(f"{type(exc).__name__}: {exc}".split())
         finally:
+            with contextlib.suppress(zmq.ZMQError):
+                self._send(socket, [b"detach"])
             socket.close()
             self._wake.close()
+
+    @staticmethod
+    def _send(socket: zmq.Socket, frames: list[bytes]) -> None:
+        """Send, or a zmq.Again within a second if the server takes nothing (it has gone)."""
+        socket.send_multipart(frames)
 
     def _answer(self, socket: zmq.Socket, frames: list[bytes]) -> None:
         if frames[0] == b"attached":
@@ -513,9 +542,9 @@ class Controller:
         if len(frames) != 3:
             return
         request, kind, body = frames
-        state = b""
-        try:
-            with self._lock:
+        with self._lock:  # the state and the commands leave in the order they changed
+            state = b""
+            try:
                 if kind == b"active":
                     payload = self._body(body, ("angles",), required=True)
                     reply: dict[str, Any] = self._move(
@@ -528,23 +557,24 @@ class Controller:
                     reply = self.state()
                 else:
                     raise InputError("request", kind.decode(errors="replace"), "active or state")
-                commands = self._recorder.take()
+                answer = _json(reply)
                 if kind != b"state":
                     state = self._state_bytes()
-            status = b"200"
-        except InputError as exc:
-            commands, status, reply = self._recorder.take(), b"400", {"error": str(exc)}
-        except Exception as exc:  # an answer, never a dead page
-            message = " ".join(f"{type(exc).__name__}: {exc}".split())
-            commands, status, reply = self._recorder.take(), b"500", {"error": message}
-        socket.send_multipart([b"answer", request, status, _json(reply), state, *commands])
+                status = b"200"
+            except InputError as exc:
+                status, answer = b"400", _json({"error": str(exc)})
+            except Exception as exc:  # an answer, never a dead page
+                message = " ".join(f"{type(exc).__name__}: {exc}".split())
+                status, answer = b"500", _json({"error": message})
+            self._send(socket, [b"answer", request, status, answer, state, *self._recorder.take()])
+            self._sent = state or self._sent
 
     def close(self) -> None:
         """Stop answering the page (it says so); the scene stays as it is."""
         self._closing.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             with contextlib.suppress(zmq.ZMQError):
-                self._tell([b"close"])
+                self._tell(b"close")
             self._thread.join(timeout=5)
 
     def __repr__(self) -> str:

@@ -50,6 +50,25 @@ def _error(message: str) -> bytes:
     return json.dumps({"error": " ".join(message.split())}).encode()
 
 
+#: Host names a request may give besides the server's own (loopback names).
+LOOPBACK_NAMES = frozenset({"localhost", "127.0.0.1", "::1", "[::1]"})
+
+
+def _foreign_host(handler: tornado.web.RequestHandler, host: str) -> str | None:
+    """The request's Host if it is not a name of this server, else None.
+
+    A page from elsewhere whose name was made to resolve to 127.0.0.1 (DNS
+    rebinding) gets past the browser's same-origin rule, but still sends its
+    own name as Host.
+    """
+    if host in ("", "0.0.0.0", "::"):  # every interface: the user chose to be reachable
+        return None
+    name = handler.request.host_name.lower()
+    if name == host.lower() or name in LOOPBACK_NAMES:
+        return None
+    return handler.request.host
+
+
 class ControlHub:
     """Forwards the page's and the scripts' requests to the controller, one at a time."""
 
@@ -59,6 +78,7 @@ class ControlHub:
         self.socket.setsockopt(zmq.LINGER, 0)
         port = self.socket.bind_to_random_port(f"tcp://{host}")
         self.url = f"tcp://{host}:{port}"
+        self.host = host
         self.stream = ZMQStream(self.socket)
         self.stream.on_recv(self._on_controller)
         self.controller: bytes | None = None
@@ -72,26 +92,35 @@ class ControlHub:
     # --------------------------------------------------------------- from the controller
 
     def _on_controller(self, frames: list[bytes]) -> None:
-        identity, kind, *rest = frames
-        if kind == b"attach":
+        if len(frames) < 2:
+            return
+        identity, kind, *rest = frames  # anything malformed is ignored
+        if kind == b"attach" and len(rest) % 3 == 1:
+            self._drop_pending("the controller was replaced")
             self.controller = identity
             self.stream.send_multipart([identity, b"attached"])
             self._changed(rest[0], rest[1:], None)
         elif kind == b"detach" and identity == self.controller:
             self.controller = None
-            for waiting in self._pending.values():
-                if not waiting.done():
-                    waiting.set_result((503, _error("the control page was stopped")))
+            self._drop_pending("the control page was stopped")
             self._broadcast(json.dumps({"type": "detached"}))
-        elif kind == b"update" and identity == self.controller:  # a move made from Python
-            self._changed(rest[1], rest[2:], "python")
-        elif kind == b"answer" and identity == self.controller:
+        elif kind == b"update" and identity == self.controller and len(rest) % 3 == 1:
+            self._changed(rest[0], rest[1:], "python")  # a change made from Python
+        elif kind == b"answer" and identity == self.controller and len(rest) % 3 == 1:
             request, status, body, state, *commands = rest
             answered = self._pending.pop(request) if request in self._pending else None
             origin = self._origins.pop(request) if request in self._origins else None
             self._changed(state, commands, origin)
             if answered is not None and not answered.done():
                 answered.set_result((int(status), body))
+
+    def _drop_pending(self, why: str) -> None:
+        """Answer every request still waiting with a 503."""
+        for waiting in self._pending.values():
+            if not waiting.done():
+                waiting.set_result((503, _error(why)))
+        self._pending.clear()
+        self._origins.clear()
 
     def _changed(self, state: bytes, commands: list[bytes], origin: str | None) -> None:
         """Apply the scene commands, then tell every page the new state."""
@@ -172,6 +201,17 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
         self.hub = hub
         self.tab = next(self.tabs)
 
+    def prepare(self) -> None:
+        """Refuse a foreign Host before the websocket opens."""
+        foreign = _foreign_host(self, self.hub.host)
+        if foreign is not None:
+            raise tornado.web.HTTPError(403, reason=f"Host {foreign!r} is not this server")
+
+    @property
+    def max_message_size(self) -> int:
+        """The largest message a page may send [bytes] (its own are < 1 KiB)."""
+        return MAX_BODY
+
     def open(self) -> None:
         """Send the scene, then this tab's number and the state."""
         # A move's answer is some fifty small messages: with Nagle's algorithm the
@@ -183,7 +223,7 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
         self.write_message(json.dumps({"type": "hello", "tab": self.tab}))
         if self.hub.state is not None:
             self.write_message(self.hub.state_message(None))
-        elif self.hub.controller is None:
+        if self.hub.controller is None:
             self.write_message(json.dumps({"type": "detached"}))
 
     async def on_message(self, message: str | bytes) -> None:
@@ -192,7 +232,8 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
             request = json.loads(message)
             kind = request["type"]
             seq = request.get("seq")
-        except (ValueError, TypeError, KeyError):
+            json.dumps(seq)
+        except Exception:  # not JSON, nested too deep, not an object: refused, kept open
             self.write_message(json.dumps({"type": "error", "error": "not a control message"}))
             return
         if kind == "move":
@@ -221,6 +262,12 @@ class _JSONHandler(tornado.web.RequestHandler):
     def initialize(self, hub: ControlHub) -> None:
         """Take the hub (tornado passes the route's arguments)."""
         self.hub = hub
+
+    def prepare(self) -> None:
+        """Refuse a foreign Host (see :func:`_foreign_host`)."""
+        foreign = _foreign_host(self, self.hub.host)
+        if foreign is not None:
+            self.fail(403, f"Host {foreign!r} is not this server; use {self.hub.host}")
 
     def set_default_headers(self) -> None:
         """JSON, never cached."""
@@ -253,8 +300,8 @@ class _JSONHandler(tornado.web.RequestHandler):
             return self.fail(413, f"the body is larger than {MAX_BODY} bytes")
         try:
             json.loads(self.request.body)
-        except (ValueError, UnicodeDecodeError) as exc:
-            return self.fail(400, f"the body is not JSON: {exc}")
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:
+            return self.fail(400, f"the body is not JSON: {type(exc).__name__}: {exc}")
         await self.forward(kind, self.request.body)
 
 
@@ -283,13 +330,23 @@ class NotFoundHandler(_JSONHandler):
     """Any other address under /control."""
 
     def prepare(self) -> None:  # noqa: D102
+        super().prepare()
+        if self._finished:
+            return
         self.fail(404, f"no such address {self.request.path!r} (try /control, /control/state)")
 
 
 class PageHandler(tornado.web.RequestHandler):
     """``GET /control``: the page."""
 
+    def initialize(self, hub: ControlHub) -> None:
+        """Take the hub (tornado passes the route's arguments)."""
+        self.hub = hub
+
     def get(self) -> None:  # noqa: D102
+        foreign = _foreign_host(self, self.hub.host)
+        if foreign is not None:
+            raise tornado.web.HTTPError(403, reason=f"Host {foreign!r} is not this server")
         self.set_header("Content-Type", "text/html; charset=utf-8")
         self.set_header("Cache-Control", "no-store")
         self.finish((PAGE / "index.html").read_bytes())
@@ -301,7 +358,7 @@ def add_control(app: tornado.web.Application, bridge: Any, host: str) -> Control
     app.add_handlers(
         r".*",
         [
-            (r"/control/?", PageHandler),
+            (r"/control/?", PageHandler, {"hub": hub}),
             (r"/control/files/(.*)", tornado.web.StaticFileHandler, {"path": str(PAGE)}),
             (r"/control/state", StateHandler, {"hub": hub}),
             (r"/control/active", ActiveHandler, {"hub": hub}),

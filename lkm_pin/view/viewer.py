@@ -387,8 +387,9 @@ class Viewer:
         ViewerError: If the server cannot be started or reached, or the port is in use.
 
     The server the viewer starts is stopped by :meth:`close`, by leaving a
-    ``with`` block, when the viewer is garbage collected, at interpreter exit,
-    and (through its watchdog) when this process dies.
+    ``with`` block, when the viewer is garbage collected (not while it serves
+    the control page, whose controller holds it), at interpreter exit, and
+    (through its watchdog) when this process dies.
     """
 
     def __init__(
@@ -772,7 +773,9 @@ class Viewer:
         page says why. The same server answers scripts: ``POST
         {control_url}/active`` and ``GET {control_url}/state`` (see
         :mod:`lkm_pin.view.control`); the state is also :attr:`controller`'s.
-        Calling it again starts over from q.
+        Calling it again starts over from q (a q refused leaves the page as it
+        was). While it serves the page the viewer is kept alive (its controller
+        holds it) until :meth:`stop_control` or :meth:`close`.
 
         Args:
             q: The closed configuration to start from (default home).
@@ -793,9 +796,10 @@ class Viewer:
                 "the control page is served by the viewer's own server: create the Viewer "
                 "without zmq_url"
             )
+        start = Controller.check_start(self.robot, q, check_interference)  # before stopping
         self.stop_control()
         self.controller = Controller(
-            self, q, check_interference, self._server.control_zmq_url, SERVER_TIMEOUT
+            self, start, check_interference, self._server.control_zmq_url, SERVER_TIMEOUT
         )
         url = self.control_url
         assert url is not None

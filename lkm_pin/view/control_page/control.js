@@ -95,12 +95,17 @@
       });
       entry.addEventListener("change", (event) => {
         const value = Number(entry.value);
-        if (entry.value.trim() === "" || !Number.isFinite(value)) {
-          setStatus(`${label}: "${entry.value}" is not a number; type an angle in rad`, "error");
+        if (entry.validity.badInput || entry.value.trim() === "" || !Number.isFinite(value)) {
+          setStatus(`${label}: not a number; type an angle in rad, from ${low.toFixed(3)} ` +
+            `to ${high.toFixed(3)}`, "error");
           entry.value = base[k].toFixed(3);
           return;
         }
         const clamped = Math.min(high, Math.max(low, value));
+        if (clamped !== value) {
+          setStatus(`${label}: ${value} is outside ${low.toFixed(3)} to ${high.toFixed(3)} rad; ` +
+            `moving to ${clamped.toFixed(3)}`, "info");
+        }
         overrides[k] = clamped;
         range.value = String(clamped);
         entry.value = clamped.toFixed(3);
@@ -108,14 +113,21 @@
       });
       return { label, range, entry };
     });
-    window.addEventListener("pointerup", () => { dragging = null; });
+    for (const type of ["pointerup", "pointercancel", "blur"]) {
+      window.addEventListener(type, () => { dragging = null; });
+    }
     const body = document.querySelector("#angles tbody");
     body.textContent = "";
     state.labels.forEach((label, i) => {
       const row = document.createElement("tr");
       row.id = `angle-${label}`;
       if (state.active_columns.includes(i)) row.className = "active";
-      row.innerHTML = `<td>${label}</td><td class="rad"></td><td class="deg"></td>`;
+      for (const name of ["name", "rad", "deg"]) {
+        const cell = document.createElement("td");
+        cell.className = name;
+        if (name === "name") cell.textContent = label;
+        row.append(cell);
+      }
       body.append(row);
     });
     for (const name of ["screw", "ellipsoid", "modes"]) {
@@ -202,10 +214,16 @@
   function onState(message) {
     const state = message.state;
     const first = lkm.state === null;
+    const moved = first || state.moves !== lkm.state.moves;  // not an overlay's state
     lkm.state = state;
+    lkm.detached = false;
     if (first) build(state);
     base = state.active_angles.slice();
     const mine = inFlight !== null && message.origin === `${lkm.tab}:${inFlight.seq}`;
+    if (!moved) {
+      render(state);
+      return;
+    }
     if (state.stopped) {
       overrides = {};
       pending = null;
@@ -237,6 +255,9 @@
     inFlight = null;
     if (message.status !== 200) {
       setStatus(message.body.error, "error");
+      overrides = {};  // the loop did not move: the sliders show where it is
+      pending = null;
+      showSliders(true);
     } else {
       const applied = performance.now();
       requestAnimationFrame(() => {
