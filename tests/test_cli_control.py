@@ -7,13 +7,12 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
-import time
 import urllib.request
-from collections.abc import Callable
 
 import numpy as np
 import pytest
+from test_interrupts import _Reader as _PipeReader
+from test_interrupts import _wait_for
 
 from lkm_pin.cli import main
 from lkm_pin.cli.contract import EXIT_USAGE
@@ -41,33 +40,11 @@ def _accepts(port: int) -> bool:
         return probe.connect_ex(("127.0.0.1", port)) == 0
 
 
-def _wait_for(condition: Callable[[], bool], timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return condition()
-
-
-class _Reader:
-    """Collects a pipe's text in a thread, so that a test can wait for a line."""
-
-    def __init__(self, stream) -> None:  # type: ignore[no-untyped-def]
-        self.text = ""
-        self._thread = threading.Thread(target=self._read, args=(stream,), daemon=True)
-        self._thread.start()
-
-    def _read(self, stream) -> None:  # type: ignore[no-untyped-def]
-        for chunk in iter(lambda: stream.read(1), ""):
-            self.text += chunk
+class _Reader(_PipeReader):
+    """A pipe's text, collected in a thread (test_interrupts), and its lines."""
 
     def line(self, prefix: str) -> str | None:
         return next((x for x in self.text.splitlines() if x.startswith(prefix)), None)
-
-    def join(self) -> str:
-        self._thread.join(STOP_TIMEOUT)
-        return self.text
 
 
 def _request(url: str, body: object | None = None) -> tuple[int, dict]:
