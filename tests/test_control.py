@@ -416,9 +416,9 @@ def test_a_foreign_host_is_refused(control):
     import tornado.httpclient
     import tornado.websocket
 
-    async def socket(host: str) -> int:
+    async def socket(host: str, path: str = "/control/ws") -> int:
         request = tornado.httpclient.HTTPRequest(
-            f"ws://127.0.0.1:{port}/control/ws", headers={"Host": host}
+            f"ws://127.0.0.1:{port}{path}", headers={"Host": host}
         )
         try:
             connection = await tornado.websocket.websocket_connect(request)
@@ -429,6 +429,8 @@ def test_a_foreign_host_is_refused(control):
 
     assert asyncio.run(socket(f"evil.example:{port}")) == 403
     assert asyncio.run(socket(f"127.0.0.1:{port}")) == 101
+    assert asyncio.run(socket(f"evil.example:{port}", "/")) == 403  # Meshcat's own socket
+    assert asyncio.run(socket(f"localhost:{port}", "/")) == 101
 
 
 def test_a_page_socket_refuses_garbage_and_stays_open(control):

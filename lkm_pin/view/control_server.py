@@ -256,6 +256,20 @@ class ControlSocket(WebSocketHandler):  # type: ignore[misc]
         self.hub.pages.discard(self)
 
 
+class MeshcatSocket(WebSocketHandler):  # type: ignore[misc]
+    """Meshcat's own websocket (``/``, the scene page's), refusing a foreign Host too."""
+
+    def initialize(self, hub: ControlHub) -> None:  # Meshcat's __init__ took the bridge
+        """Take the hub (tornado passes the route's arguments)."""
+        self.hub = hub
+
+    def prepare(self) -> None:
+        """Refuse a foreign Host before the websocket opens."""
+        foreign = _foreign_host(self, self.hub.host)
+        if foreign is not None:
+            raise tornado.web.HTTPError(403, reason=f"Host {foreign!r} is not this server")
+
+
 class _JSONHandler(tornado.web.RequestHandler):
     """A JSON endpoint: errors are one-line JSON too."""
 
@@ -358,6 +372,8 @@ def add_control(app: tornado.web.Application, bridge: Any, host: str) -> Control
     app.add_handlers(
         r".*",
         [
+            # Rules added here are matched before Meshcat's own: this one replaces its "/".
+            (r"/", MeshcatSocket, {"bridge": bridge, "hub": hub}),
             (r"/control/?", PageHandler, {"hub": hub}),
             (r"/control/files/(.*)", tornado.web.StaticFileHandler, {"path": str(PAGE)}),
             (r"/control/state", StateHandler, {"hub": hub}),
