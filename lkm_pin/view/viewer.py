@@ -906,14 +906,8 @@ def _local_axes(robot: KnotManipulator) -> NDArray[np.float64]:
 
 
 def _rotation_from_z(axis: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The smallest rotation taking the z axis onto the unit vector axis (Rodrigues)."""
-    x, y, z = (float(c) for c in axis)
-    if z < -1.0 + 1e-9:  # (nearly) opposite: a half turn about x
-        return np.diag([1.0, -1.0, -1.0])
-    k = 1.0 / (1.0 + z)
-    return np.array(
-        [[1.0 - k * x * x, -k * x * y, x], [-k * x * y, 1.0 - k * y * y, y], [-x, -y, z]]
-    )
+    """The smallest rotation taking the z axis onto the unit vector axis."""
+    return np.asarray(pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), axis).matrix())
 
 
 def find_chromium() -> str:
