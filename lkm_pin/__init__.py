@@ -75,6 +75,7 @@ __all__ = [
     "URDFError",
     "ViewerError",
     "__version__",
+    "actuation",
     "dynamics",
     "load_urdf",
     "trefoil",
@@ -82,7 +83,7 @@ __all__ = [
 
 
 #: Public submodules, imported on first use as attributes.
-_SUBMODULES = frozenset(("dynamics",))
+_SUBMODULES = frozenset(("actuation", "dynamics"))
 
 
 def __getattr__(name: str) -> Any:
@@ -101,7 +102,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:
-    from . import dynamics
+    from . import actuation, dynamics
     from .analysis.closure import ClosureResult
     from .analysis.dynamics import InverseDynamics, MassProperties, Simulation
     from .analysis.modes import Mode, ModeSet, PathModes

@@ -12,6 +12,9 @@
 :func:`stop_pool` is the owner's side: cancel the queued work and end the
 running workers at once, instead of waiting for their chunks to finish.
 
+:func:`dask_executor` is the way past one machine: an executor on a Dask
+``LocalCluster`` or on a running Dask scheduler.
+
 :func:`check_workers` refuses more workers than the cores this process may
 use: on a machine with c cores, c + 1 processes of this CPU-bound work only
 compete for the cores and each costs its own interpreter and loop model.
@@ -21,12 +24,17 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
+import select
 import signal
+import subprocess
+import sys
 import threading
 import time
+from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 
-from .errors import InputError
+from .errors import InputError, LKMError
 from .inputs import check_count
 
 #: How often a worker checks that its parent is alive [s].
@@ -125,3 +133,118 @@ def stop_pool(pool: Executor) -> None:
             if process.is_alive():
                 process.kill()
                 process.join(TERMINATE_GRACE)
+
+
+#: How long a Dask client waits to reach a scheduler [s].
+DASK_CONNECT_TIMEOUT = 10.0
+#: How long a local cluster may take to start, and to close [s].
+CLUSTER_TIMEOUT = 60.0
+#: A Dask scheduler's address as the command line takes it.
+_SCHEDULER = re.compile(r"(tcp|tls)://[^\s/:]+:[0-9]{1,5}")
+
+
+def check_scheduler(address: object, option: str = "scheduler") -> str:
+    """A Dask scheduler address ``tcp://HOST:PORT`` (or ``tls://``), else an InputError."""
+    if not (isinstance(address, str) and _SCHEDULER.fullmatch(address)):
+        raise InputError(option, address, "a Dask scheduler address tcp://HOST:PORT")
+    return address
+
+
+def _start_cluster(count: int) -> tuple[subprocess.Popen[str], str]:
+    """A LocalCluster of ``count`` workers in a process of its own session; its address.
+
+    The host process (:mod:`lkm_pin._cluster`) ignores SIGINT and runs in a
+    new session, so a Ctrl-C in the terminal reaches this process alone and
+    no worker prints a traceback; it closes the cluster when its standard
+    input closes, which also happens when this process dies of SIGKILL.
+    """
+    host = subprocess.Popen(
+        [sys.executable, "-m", "lkm_pin._cluster", str(count)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    line = ""
+    try:
+        assert host.stdout is not None
+        ready = select.select([host.stdout], [], [], CLUSTER_TIMEOUT)[0]
+        line = host.stdout.readline().strip() if ready else ""
+        if not line.startswith("address="):
+            host.kill()
+            error = host.communicate(timeout=CLUSTER_TIMEOUT)[1] if ready else ""
+            words = " ".join(error.strip().splitlines()[-1:]) or "it did not start in time"
+            raise LKMError(f"the Dask LocalCluster of {count} workers did not start: {words}")
+    except BaseException:
+        _stop_cluster(host)
+        raise
+    return host, line.removeprefix("address=")
+
+
+def _stop_cluster(host: subprocess.Popen[str]) -> None:
+    """Close a cluster host: its standard input, then wait (kill after CLUSTER_TIMEOUT s)."""
+    with contextlib.suppress(Exception):
+        if host.stdin is not None:
+            host.stdin.close()
+    try:
+        host.wait(CLUSTER_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        os.killpg(host.pid, signal.SIGKILL)
+        host.wait()
+    for stream in (host.stdout, host.stderr):
+        with contextlib.suppress(Exception):
+            if stream is not None:
+                stream.close()
+
+
+@contextlib.contextmanager
+def dask_executor(workers: int | None = None, scheduler: str | None = None) -> Iterator[Executor]:
+    """A ``concurrent.futures.Executor`` on Dask: a ``LocalCluster`` or a running scheduler.
+
+    With ``workers``, a ``LocalCluster`` of that many worker processes (one
+    thread each: the engine holds the GIL), started in a process of its own
+    (see :func:`_start_cluster`) and closed on leaving, its processes with it.
+    With ``scheduler`` (``tcp://HOST:PORT``), a client of that cluster; its
+    workers are the cluster's and need lkm-pin installed. Dask is the
+    ``cluster`` extra: ``pip install -e ".[cluster]"``.
+
+    Raises:
+        InputError: For both or neither, a bad count or address, or a
+            scheduler that cannot be reached within DASK_CONNECT_TIMEOUT s.
+        LKMError: If Dask is not installed, or the local cluster does not start.
+    """
+    if (workers is None) == (scheduler is None):
+        raise InputError("workers", workers, "a worker count or a scheduler address, not both")
+    if scheduler is not None:
+        check_scheduler(scheduler)
+    count = None if workers is None else check_workers(workers)
+    try:
+        from distributed import Client
+    except ImportError:
+        raise LKMError(
+            'Dask is not installed; it is the cluster extra: pip install -e ".[cluster]"'
+        ) from None
+    host = None
+    try:
+        if count is not None:
+            host, address = _start_cluster(count)
+        else:
+            address = str(scheduler)
+        try:
+            client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise InputError(
+                "scheduler",
+                address,
+                f"the address of a running Dask scheduler (none answered in "
+                f"{DASK_CONNECT_TIMEOUT:g} s: {' '.join(str(exc).split())})",
+            ) from None
+        try:
+            yield client.get_executor()
+        finally:
+            with contextlib.suppress(Exception):
+                client.close()
+    finally:
+        if host is not None:
+            _stop_cluster(host)

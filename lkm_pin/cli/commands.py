@@ -18,6 +18,8 @@ Subcommands:
   ``--control``: a page with a slider per active joint that moves it).
 * ``lkm snapshot FILE.png``: render that scene with headless Chromium.
 * ``lkm workspace``: sample the end-effector workspace, print its summary, plot it.
+* ``lkm actuation``: rank every admissible set of active joints (``--workers`` or
+  ``--scheduler``: on Dask), the ranking as CSV (``-o``) and a plot (``--plot``).
 * ``lkm knots``: the catalogue; ``lkm identify FILE``: the knot type of a polygon.
 * ``lkm torques``: the gravity torques that hold a closed configuration still [N m].
 * ``lkm simulate --duration T``: forward dynamics of the closed loop (RK4), a summary and
@@ -31,6 +33,7 @@ Subcommands:
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -65,6 +68,8 @@ from .contract import (
 )
 
 if TYPE_CHECKING:
+    from concurrent.futures import Executor
+
     from ..analysis.dynamics import Simulation
     from ..analysis.modes import PathModes
     from ..analysis.workspace import WorkspaceResult
@@ -746,6 +751,107 @@ def cmd_workspace(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_actuation(args: argparse.Namespace) -> int:
+    """Rank every admissible active set; write the CSV incrementally and the plot."""
+    from .. import actuation
+    from ..workers import check_scheduler, check_workers, dask_executor
+
+    if args.workers is not None:
+        check_workers(args.workers, "--workers")
+    if args.scheduler is not None:
+        check_scheduler(args.scheduler, "--scheduler")
+    for option, value, low in (("--samples", args.samples, 1), ("--seed", args.seed, 0)):
+        if value < low:
+            raise InputError(option, value, f"a whole number >= {low}")
+    if args.draw is not None and args.draw < 1:
+        raise InputError("--draw", args.draw, "a positive number of candidate sets to draw")
+    if args.output:
+        check_suffix(args.output, (".csv",), "--output")
+        check_writable(args.output, "--output")
+    if args.plot:
+        check_suffix(args.plot, PLOT_SUFFIXES, "--plot")
+        check_writable(args.plot, "--plot")
+    if args.top < 1:
+        raise InputError("--top", args.top, "a positive number of rows to print")
+    robot = _robot_from_args(args)
+    sets = args.sets  # one set per argument; single-letter sets may also be comma-separated
+    if sets is not None and all(len(x) == 1 for x in robot.labels):
+        sets = [item for spec in sets for item in spec.replace(",", " ").split()]
+    progress = not args.no_progress  # every set takes seconds: a bar from the first
+    where = "in this process"
+    executor: contextlib.AbstractContextManager[Executor | None] = contextlib.nullcontext(None)
+    if args.workers is not None or args.scheduler is not None:
+        executor = dask_executor(args.workers, args.scheduler)
+        where = (
+            f"on a Dask LocalCluster of {args.workers} worker process"
+            + ("es" if args.workers != 1 else "")
+            if args.workers is not None
+            else f"on the Dask cluster at {args.scheduler}"
+        )
+    interrupted: Interrupted | None = None
+    with executor as pool:
+        try:
+            ranking = actuation.rank(
+                robot,
+                args.samples,
+                args.range,
+                args.seed,
+                pool,
+                sets,
+                draw=args.draw,
+                output=args.output,
+                progress=progress,
+            )
+        except Interrupted as exc:
+            interrupted = exc
+            ranking = cast("actuation.Ranking", exc.partial)
+    if interrupted is not None and not args.no_progress:
+        print(file=sys.stderr)
+    name = robot.knot.name or "lattice knot"
+    how = (
+        "the sets given"
+        if args.sets is not None
+        else f"the admissible ones of {args.draw} drawn"
+        if args.draw is not None
+        else "every admissible one"
+    )
+    print(
+        f"{name}: {ranking.selected} active sets ({how}; {ranking.candidates} candidates), "
+        f"{args.samples} workspace samples each within +-{args.range:g} rad of home, "
+        f"interference checked"
+    )
+    print(f"score = {actuation.SCORE}, L = {robot.loop.scale:g} (higher is better)")
+    if ranking.rows:
+        print(actuation.table(ranking.rows[: args.top]))
+    marked = robot.active
+    try:
+        row = ranking.row(marked)
+        print(
+            f"{row.active} ranks {row.rank} of {len(ranking)}: score {row.score:.4g}, "
+            f"condition {row.condition:.4g}, dexterity {row.dexterity:.4g}, kept {row.kept}, "
+            f"hull volume {row.hull_volume:.5g}"
+        )
+    except InputError:
+        print(f"{marked} is not among the sets evaluated")
+    print(
+        f"{len(ranking) - ranking.resumed} sets evaluated {where} in {ranking.elapsed:.1f} s"
+        + (f"; {ranking.resumed} taken from {args.output}" if ranking.resumed else "")
+    )
+    if args.output:
+        print(f"wrote {args.output}")
+    if args.plot and ranking.rows:
+        print(f"wrote {actuation.plot(ranking, args.plot, mark=marked)}")
+    if interrupted is not None:
+        kept = f"; they are in {args.output} (the same command continues)" if args.output else ""
+        print(
+            f"lkm actuation: {interrupt_words()} after {interrupted.done} of "
+            f"{interrupted.total} sets{kept}",
+            file=sys.stderr,
+        )
+        return interrupt_status()
+    return 0
+
+
 def cmd_knots(args: argparse.Namespace) -> int:
     """List the catalogue: sticks, knot type, mobility."""
     from ..knots import catalog
@@ -1203,6 +1309,30 @@ def build_parser() -> argparse.ArgumentParser:
     ws.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_knot_options(ws)
     ws.set_defaults(func=cmd_workspace)
+
+    act = sub.add_parser("actuation", help="rank every admissible set of active joints")
+    act.add_argument("--samples", type=int, default=2000, help="workspace samples per set")
+    act.add_argument("--range", type=float, default=0.3, help="half-width of the active box [rad]")
+    act.add_argument("--seed", type=int, default=0, help="seed of the workspace draw (and --draw)")
+    place = act.add_mutually_exclusive_group()
+    place.add_argument(
+        "--workers", type=int, default=None, help="worker processes of a Dask LocalCluster"
+    )
+    place.add_argument(
+        "--scheduler", default=None, help="a running Dask scheduler, tcp://HOST:PORT"
+    )
+    narrow = act.add_mutually_exclusive_group()
+    narrow.add_argument("--sets", nargs="+", default=None, help="these active sets, e.g. ABCJKL")
+    narrow.add_argument("--draw", type=int, default=None, help="draw this many candidate sets")
+    act.add_argument(
+        "-o", "--output", default=None, help="CSV written after every set; rerun to continue"
+    )
+    act.add_argument("--plot", default=None, help="write the plot here (.png, .pdf or .svg)")
+    act.add_argument("--top", type=int, default=10, help="rows to print (default 10)")
+    act.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
+    act.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_knot_options(act)
+    act.set_defaults(func=cmd_actuation)
 
     knots = sub.add_parser("knots", help="the catalogue of lattice knots")
     knots.set_defaults(func=cmd_knots)
