@@ -1,15 +1,17 @@
-"""A Dask ``LocalCluster`` host: ``python -m lkm_pin._cluster WORKERS``.
+"""A Dask ``LocalCluster`` host: ``python -m lkm_pin._cluster WORKERS FD``.
 
 Started by :func:`lkm_pin.workers.dask_executor` in a session of its own. It
 ignores SIGINT before anything else, so its workers (spawned by their
-nannies, restarted ones too) inherit that and a terminal's Ctrl-C, which
-is the owner's to handle, never reaches or interrupts them. It prints
-``address=tcp://...`` once the cluster is up, then keeps it until its
-standard input closes (the owner closed it, or died), and closes it.
+nannies, restarted ones too) inherit that: a terminal's Ctrl-C is the
+owner's to handle and never interrupts them. It writes
+``address=tcp://...`` to the file descriptor FD (a pipe from the owner,
+kept from the workers) once the cluster is up, then keeps the cluster until
+its standard input closes (the owner closed it, or died), and closes it.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -17,12 +19,14 @@ import sys
 def main(argv: list[str]) -> int:
     """Run a LocalCluster of argv[0] workers until standard input closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    count, channel = int(argv[0]), int(argv[1])
+    os.set_inheritable(channel, False)  # the workers must not hold the owner's pipe
     import logging
 
     from distributed import LocalCluster
 
     cluster = LocalCluster(
-        n_workers=int(argv[0]),
+        n_workers=count,
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
@@ -30,8 +34,9 @@ def main(argv: list[str]) -> int:
         silence_logs=logging.CRITICAL,
     )
     try:
-        print(f"address={cluster.scheduler_address}", flush=True)
-        sys.stdin.read()  # until EOF
+        os.write(channel, f"address={cluster.scheduler_address}\n".encode())
+        os.close(channel)
+        sys.stdin.buffer.read()  # until EOF
     finally:
         cluster.close()
     return 0

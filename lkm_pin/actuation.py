@@ -14,8 +14,10 @@ documented way is Dask (``pip install -e ".[cluster]"``)::
 >>> import lkm_pin
 >>> robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
 >>> ranking = lkm_pin.actuation.rank(robot, samples=8, sets=["ABCJKL", "ABHIKL"])
->>> [(row.rank, row.active, row.kept, round(row.condition, 2)) for row in ranking.rows]
-[(1, 'ABHIKL', 6, 8.93), (2, 'ABCJKL', 4, 17.93)]
+>>> sorted(row.active for row in ranking.rows), [row.rank for row in ranking.rows]
+(['ABCJKL', 'ABHIKL'], [1, 2])
+>>> ranking.rows[0].score >= ranking.rows[1].score
+True
 """
 
 from __future__ import annotations
@@ -26,7 +28,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from .analysis.actuation import (
     COLUMNS,
@@ -55,7 +56,7 @@ PROGRESS_SETS = 20
 def rank(
     robot: KnotManipulator,
     samples: int = 2000,
-    active_range: float | ArrayLike = 0.3,
+    active_range: float = 0.3,
     seed: int = 0,
     executor: Executor | None = None,
     sets: Iterable[str | Sequence[int | str]] | None = None,
@@ -85,7 +86,8 @@ def rank(
     Args:
         robot: The manipulator (its knot, links, limits and stick radius).
         samples: Workspace samples per set.
-        active_range: Half-width of the sampled box of active angles [rad].
+        active_range: Half-width of the sampled box of active angles [rad], one value
+            for every joint of every set (so that they are compared on the same draw).
         seed: Seed of the workspace draw (the same for every set) and of ``draw``.
         executor: Where to evaluate the sets, one task each (default: here).
         sets: Evaluate these active sets (labels such as "ABCJKL", or joint
@@ -105,7 +107,9 @@ def rank(
             holds something else (left as it is).
         Interrupted: On Ctrl-C, with the :class:`Ranking` of the sets finished
             as ``.partial`` (and in ``output``); queued tasks are cancelled.
-        LKMError: If a task fails (a worker died): the rows finished are in ``output``.
+        SweepError: If a task fails (a worker died, a cluster went away, a worker
+            runs other releases), with the :class:`Ranking` of the sets finished
+            as ``.partial`` (and in ``output``).
     """
     from .manipulator import KnotManipulator
 
@@ -123,7 +127,7 @@ def rank(
             raise InputError("output", output, "None or a .csv file path")
         check_suffix(output, (".csv",), "output")
         check_writable(output, "output")
-    half = check_range(active_range, robot.n - 6)
+    half = check_range(active_range)
     chosen = select_sets(robot.loop, sets, draw, seed, max_candidates)
     report: Callable[[int, int], None] | None
     if callable(progress):

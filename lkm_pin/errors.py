@@ -317,6 +317,19 @@ class ViewerError(LKMError):
     """The Meshcat server or the browser could not be started or reached."""
 
 
+class SweepError(LKMError):
+    """A sweep of active sets stopped by a failed task: a worker died, a cluster went away.
+
+    Attributes:
+        partial: The :class:`~lkm_pin.analysis.actuation.Ranking` of the sets
+            finished (also in the sweep's output file, if it has one).
+    """
+
+    def __init__(self, message: str, partial: object) -> None:
+        super().__init__(message)
+        self.partial = partial
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C during a long computation, with what was finished before it.
 

@@ -26,6 +26,7 @@ class ProgressBar:
     def __init__(self, label: str, width: int = 40, unit: str | None = None) -> None:
         self.label, self.width, self.unit, self.shown = label, width, unit, -1
         self.first: tuple[int, float] | None = None
+        self.open = False  # a line is shown and not ended
 
     def __call__(self, done: int, total: int) -> None:
         """Show that done of total are finished."""
@@ -48,3 +49,10 @@ class ProgressBar:
             text += "  "  # covers the end of a longer line before
         end = "\n" if done == total else ""
         print(text, end=end, file=sys.stderr, flush=True)
+        self.open = not end
+
+    def close(self) -> None:
+        """End the line if the bar stopped short of the end (an error or interrupt follows)."""
+        if self.open:
+            print(file=sys.stderr, flush=True)
+            self.open = False

@@ -29,10 +29,12 @@ import select
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
+from typing import Any
 
 from .errors import InputError, LKMError
 from .inputs import check_count
@@ -139,50 +141,77 @@ def stop_pool(pool: Executor) -> None:
 DASK_CONNECT_TIMEOUT = 10.0
 #: How long a local cluster may take to start, and to close [s].
 CLUSTER_TIMEOUT = 60.0
-#: A Dask scheduler's address as the command line takes it.
-_SCHEDULER = re.compile(r"(tcp|tls)://[^\s/:]+:[0-9]{1,5}")
+#: The module that hosts a LocalCluster (``python -m``).
+CLUSTER_HOST = "lkm_pin._cluster"
+#: A Dask scheduler's address as the command line takes it: tcp://HOST:PORT, HOST a
+#: name, an IPv4 address or a bracketed IPv6 one.
+_SCHEDULER = re.compile(r"tcp://(?:\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]+):([0-9]{1,5})")
 
 
 def check_scheduler(address: object, option: str = "scheduler") -> str:
-    """A Dask scheduler address ``tcp://HOST:PORT`` (or ``tls://``), else an InputError."""
-    if not (isinstance(address, str) and _SCHEDULER.fullmatch(address)):
-        raise InputError(option, address, "a Dask scheduler address tcp://HOST:PORT")
-    return address
+    """A Dask scheduler address ``tcp://HOST:PORT`` (port 1-65535), else an InputError."""
+    match = _SCHEDULER.fullmatch(address) if isinstance(address, str) else None
+    if match is None or not 1 <= int(match.group(1)) <= 65535:
+        raise InputError(option, address, "a Dask scheduler address tcp://HOST:PORT (PORT 1-65535)")
+    return str(address)
 
 
-def _start_cluster(count: int) -> tuple[subprocess.Popen[str], str]:
+def _start_cluster(count: int) -> tuple[subprocess.Popen[bytes], str]:
     """A LocalCluster of ``count`` workers in a process of its own session; its address.
 
     The host process (:mod:`lkm_pin._cluster`) ignores SIGINT and runs in a
     new session, so a Ctrl-C in the terminal reaches this process alone and
     no worker prints a traceback; it closes the cluster when its standard
-    input closes, which also happens when this process dies of SIGKILL.
+    input closes, which also happens when this process dies of SIGKILL. Its
+    address comes back on a pipe of its own; the host's and the workers'
+    output goes to an unnamed temporary file (nothing they write can fill a
+    pipe that nobody reads), whose last line explains a failed start.
     """
-    host = subprocess.Popen(
-        [sys.executable, "-m", "lkm_pin._cluster", str(count)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    line = ""
+    read, write = os.pipe()
+    log = tempfile.TemporaryFile()
     try:
-        assert host.stdout is not None
-        ready = select.select([host.stdout], [], [], CLUSTER_TIMEOUT)[0]
-        line = host.stdout.readline().strip() if ready else ""
+        host = subprocess.Popen(
+            [sys.executable, "-m", CLUSTER_HOST, str(count), str(write)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=log,
+            pass_fds=(write,),
+            start_new_session=True,
+        )
+    except BaseException:
+        os.close(read)
+        log.close()
+        raise
+    finally:
+        os.close(write)
+    try:
+        text = b""
+        deadline = time.monotonic() + CLUSTER_TIMEOUT
+        while not text.endswith(b"\n") and time.monotonic() < deadline:
+            if not select.select([read], [], [], max(0.0, deadline - time.monotonic()))[0]:
+                break
+            chunk = os.read(read, 4096)
+            if not chunk:  # the host ended before it had a cluster
+                break
+            text += chunk
+        line = text.decode(errors="replace").strip()
         if not line.startswith("address="):
             host.kill()
-            error = host.communicate(timeout=CLUSTER_TIMEOUT)[1] if ready else ""
-            words = " ".join(error.strip().splitlines()[-1:]) or "it did not start in time"
+            host.wait()
+            log.seek(0)
+            lines = log.read().decode(errors="replace").strip().splitlines()
+            words = lines[-1].strip() if lines else "it gave no address in time"
             raise LKMError(f"the Dask LocalCluster of {count} workers did not start: {words}")
     except BaseException:
         _stop_cluster(host)
         raise
+    finally:
+        os.close(read)
+        log.close()
     return host, line.removeprefix("address=")
 
 
-def _stop_cluster(host: subprocess.Popen[str]) -> None:
+def _stop_cluster(host: subprocess.Popen[bytes]) -> None:
     """Close a cluster host: its standard input, then wait (kill after CLUSTER_TIMEOUT s)."""
     with contextlib.suppress(Exception):
         if host.stdin is not None:
@@ -192,10 +221,27 @@ def _stop_cluster(host: subprocess.Popen[str]) -> None:
     except subprocess.TimeoutExpired:
         os.killpg(host.pid, signal.SIGKILL)
         host.wait()
-    for stream in (host.stdout, host.stderr):
-        with contextlib.suppress(Exception):
-            if stream is not None:
-                stream.close()
+
+
+def _check_cluster(client: Any, address: str) -> None:
+    """A running cluster must have a worker, and the Dask releases of this process."""
+    try:
+        client.wait_for_workers(1, timeout=DASK_CONNECT_TIMEOUT)
+    except Exception:
+        raise InputError(
+            "scheduler",
+            address,
+            f"a Dask scheduler with workers (none joined in {DASK_CONNECT_TIMEOUT:g} s)",
+        ) from None
+    try:
+        client.get_versions(check=True)
+    except Exception as exc:
+        raise InputError(
+            "scheduler",
+            address,
+            "a cluster running this process's Dask and Python releases "
+            f"({' '.join(str(exc).split())[:300]})",
+        ) from None
 
 
 @contextlib.contextmanager
@@ -215,7 +261,9 @@ def dask_executor(workers: int | None = None, scheduler: str | None = None) -> I
         LKMError: If Dask is not installed, or the local cluster does not start.
     """
     if (workers is None) == (scheduler is None):
-        raise InputError("workers", workers, "a worker count or a scheduler address, not both")
+        raise InputError(
+            "workers", workers, "a worker count, or None with a scheduler address (one of the two)"
+        )
     if scheduler is not None:
         check_scheduler(scheduler)
     count = None if workers is None else check_workers(workers)
@@ -233,7 +281,7 @@ def dask_executor(workers: int | None = None, scheduler: str | None = None) -> I
             address = str(scheduler)
         try:
             client = Client(address, timeout=DASK_CONNECT_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
+        except Exception as exc:  # refused, timed out, not a Dask scheduler
             raise InputError(
                 "scheduler",
                 address,
@@ -241,6 +289,8 @@ def dask_executor(workers: int | None = None, scheduler: str | None = None) -> I
                 f"{DASK_CONNECT_TIMEOUT:g} s: {' '.join(str(exc).split())})",
             ) from None
         try:
+            if count is None:
+                _check_cluster(client, address)
             yield client.get_executor()
         finally:
             with contextlib.suppress(Exception):

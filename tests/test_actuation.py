@@ -58,38 +58,52 @@ def serial(robot, sets) -> lkm_pin.actuation.Ranking:
     return lkm_pin.actuation.rank(robot, samples=SAMPLES, sets=sets, progress=False)
 
 
-def _indices(labels: str) -> list[int]:
-    return sorted("ABCDEFGHIJKL".index(x) for x in labels)
+def _reference_figures(
+    knot: lkm_pin.LatticeKnot, end_effector: int, active: str
+) -> tuple[float, float, int]:
+    """(condition, dexterity, twist rank) at home from screws built from the vertices, by hand.
 
-
-def _reference_figures(active: str) -> tuple[float, float, int]:
-    """(condition, dexterity, rank) from the paper's screws at home, by hand."""
-    J = paper_jacobian(*DIMS)
-    L = max(DIMS)
-    act = _indices(active)
-    pas = [i for i in range(12) if i not in act]
+    Joint i's screw is (s_i; p_i x s_i) with p_i its vertex and s_i its home
+    axis; link e moves relative to link 0 through joints 0..e-1 (Eq. 15), and
+    the twist is moved to link e's origin, the vertex of joint e.
+    """
+    n = knot.n
+    J = np.vstack([knot.home_axes.T, np.cross(knot.vertices, knot.home_axes).T])
+    L = knot.scale
+    act = sorted(knot.labels.index(x) for x in (active.split() if " " in active else active))
+    pas = [i for i in range(n) if i not in act]
     scaled = J.copy()
     scaled[3:] /= L
     sigma = np.linalg.svd(scaled[:, pas], compute_uv=False)
     condition = sigma[0] / sigma[-1]
     twists = []
-    for k in range(6):  # unit rate of the k-th active joint
-        rates = np.zeros(12)
-        rates[act[k]] = 1.0
-        rates[pas] = -np.linalg.solve(J[:, pas], J[:, act] @ rates[act])
-        twist = J[:, :6] @ rates[:6]  # link 6 from link 0 through A..F (Eq. 15)
+    for k in act:  # unit rate of one active joint
+        rates = np.zeros(n)
+        rates[k] = 1.0
+        rates[pas] = -np.linalg.solve(J[:, pas], J[:, k])
+        twist = J[:, :end_effector] @ rates[:end_effector]
         w, v_origin = twist[:3], twist[3:]
-        point = lkm_pin.trefoil(*DIMS).vertices[6]  # the end-effector's origin: vertex G
-        twists.append(np.concatenate([w, v_origin + np.cross(w, point)]) / [1, 1, 1, L, L, L])
+        v_point = v_origin + np.cross(w, knot.vertices[end_effector])
+        twists.append(np.concatenate([w, v_point / L]))
     s = np.linalg.svd(np.array(twists).T, compute_uv=False)
     rank = int(np.sum(s > 1e-9 * s[0]))
     return condition, s[0] / s[rank - 1], rank
 
 
+def _paper_figures(active: str) -> tuple[float, float, int]:
+    return _reference_figures(lkm_pin.trefoil(*DIMS), 6, active)
+
+
 def test_condition_and_dexterity_match_the_paper_screws(serial, sets):
+    """The paper's Eq. 4-5 screws are the vertices' (tests/test_velocity.py); here the vertices'."""
+    J = paper_jacobian(*DIMS)
+    knot = lkm_pin.trefoil(*DIMS)
+    np.testing.assert_allclose(
+        np.vstack([knot.home_axes.T, np.cross(knot.vertices, knot.home_axes).T]), J, atol=1e-12
+    )
     for active in sets:
         row = serial.row(active)
-        condition, dexterity, rank = _reference_figures(active)
+        condition, dexterity, rank = _paper_figures(active)
         assert row.condition == pytest.approx(condition, rel=EXACT)
         assert row.dexterity == pytest.approx(dexterity, rel=EXACT)
         assert row.twist_rank == rank
@@ -106,7 +120,7 @@ def test_the_end_effector_has_four_instantaneous_freedoms_at_home(robot, admissi
     assert shared == 4
     rng = np.random.default_rng(3)
     for active in rng.choice(admissible, 12, replace=False):
-        assert _reference_figures(str(active))[2] == shared
+        assert _paper_figures(str(active))[2] == shared
 
 
 def test_workspace_figures_are_those_of_sample_workspace(robot, serial, sets):
@@ -160,33 +174,52 @@ def test_rows_are_identical_serially_with_a_process_pool_and_with_dask(robot, se
     assert dask.rows == serial.rows
 
 
+def _admissible_by_hand(knot: lkm_pin.LatticeKnot) -> int:
+    """How many of the C(n, 6) passive sets have an invertible J_p, from the vertices' screws."""
+    J = np.vstack([knot.home_axes.T, np.cross(knot.vertices, knot.home_axes).T / knot.scale])
+    count = 0
+    for passive in itertools.combinations(range(knot.n), 6):
+        s = np.linalg.svd(J[:, passive], compute_uv=False)
+        count += bool(s[-1] > 1e-9 * s[0])
+    return count
+
+
 def test_every_admissible_set_is_swept_and_larger_knots_need_narrowing(robot, admissible):
     chosen = select_sets(robot.loop)
-    assert len(chosen) == len(admissible) == 748  # of C(12, 6) = 924
+    assert len(chosen) == _admissible_by_hand(robot.knot) == 748  # of C(12, 6) = 924
     figure_eight = lkm_pin.KnotManipulator(catalog.get("figure_eight"))
-    count = figure_eight.count_admissible_active_sets()
-    assert count.exact and count.candidates == 3003 <= MAX_CANDIDATES
-    assert len(select_sets(figure_eight.loop)) == count.count
+    assert math.comb(14, 6) == 3003 <= MAX_CANDIDATES
+    assert len(select_sets(figure_eight.loop)) == _admissible_by_hand(figure_eight.knot)
     large = lkm_pin.KnotManipulator(catalog.get("trefoil_48"))
     with pytest.raises(InputError, match=r"at most 3003 candidate.*12271512.*sets= or draw="):
         lkm_pin.actuation.rank(large, samples=4)
+    with pytest.raises(InputError, match=r"draw: got 3004; expected at most 3003"):
+        lkm_pin.actuation.rank(large, samples=4, draw=3004)
     drawn = lkm_pin.actuation.rank(large, samples=2, draw=3, progress=False)
     assert 0 < len(drawn) <= 3 and drawn.candidates == 12271512
     again = lkm_pin.actuation.rank(large, samples=2, draw=3, progress=False)
     assert again.rows == drawn.rows  # the draw is seeded
+    few = select_sets(robot.loop, draw=100, seed=5)
+    assert len(set(few)) == len(few) and set(few) <= set(chosen) and len(few) > 50
     for name in ("unknot", "trefoil_grid"):  # flat at home: rank J = 3, nothing to rank
         flat = lkm_pin.KnotManipulator(catalog.get(name))
-        with pytest.raises(InputError, match=r"rank 3 < 6 at home"):
-            lkm_pin.actuation.rank(flat, samples=2, draw=5)
+        for options in ({}, {"draw": 5}):
+            with pytest.raises(InputError, match=r"rank 3 < 6 there"):
+                lkm_pin.actuation.rank(flat, samples=2, **options)
 
 
-def test_the_figure_eight_ranks_its_sets(admissible):
+def test_the_figure_eight_ranks_its_sets_with_the_figures_of_its_screws():
     robot = lkm_pin.KnotManipulator(catalog.get("figure_eight"))
-    sets = robot.admissible_active_sets(limit=3)
+    sets = [str(s) for s in np.random.default_rng(1).choice(robot.admissible_active_sets(), 3)]
     ranking = lkm_pin.actuation.rank(robot, samples=8, sets=sets, progress=False)
-    assert sorted(r.active for r in ranking.rows) == sorted(sets)
+    assert sorted(r.active for r in ranking.rows) == sorted(set(sets))
     for row in ranking.rows:
-        assert len(row.active) == 8 and math.isfinite(row.condition) and row.samples == 8
+        condition, dexterity, rank = _reference_figures(
+            robot.knot, robot.end_effector_link, row.active
+        )
+        assert row.condition == pytest.approx(condition, rel=EXACT)
+        assert row.dexterity == pytest.approx(dexterity, rel=EXACT)
+        assert row.twist_rank == rank and row.samples == 8
 
 
 def _stop_after(count: int):
@@ -219,7 +252,7 @@ def test_an_interrupted_sweep_resumes_to_the_file_of_an_uninterrupted_one(robot,
 def _key(robot):
     from lkm_pin.analysis.actuation import arguments_key
 
-    return arguments_key(robot.loop, SAMPLES, np.full(6, 0.3), 0)
+    return arguments_key(robot.loop, SAMPLES, 0.3, 0)
 
 
 def test_a_killed_pool_worker_loses_only_the_sets_in_flight(robot, sets, serial, tmp_path):
@@ -250,31 +283,100 @@ def test_a_killed_pool_worker_loses_only_the_sets_in_flight(robot, sets, serial,
 def _key_of(robot, samples):
     from lkm_pin.analysis.actuation import arguments_key
 
-    return arguments_key(robot.loop, samples, np.full(6, 0.3), 0)
+    return arguments_key(robot.loop, samples, 0.3, 0)
 
 
-def test_a_killed_dask_worker_is_replaced_and_the_rows_are_the_same(robot, sets, serial):
+def test_a_killed_dask_worker_is_replaced_and_the_rows_are_the_same(robot, sets):
+    """SIGKILL of a worker running a set: Dask runs that set again elsewhere; nothing is lost."""
     from distributed import Client, LocalCluster
 
+    samples = SAMPLES * 8  # about half a second a set
+    expected = lkm_pin.actuation.rank(robot, samples=samples, sets=sets, progress=False)
     with (
         LocalCluster(
             n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
         Client(cluster) as client,
     ):
-        pids = list(client.run(os.getpid).values())
-        killed = threading.Event()
+        pids = client.run(os.getpid)
+        victim: list[int] = []
 
         def kill_one(done: int, total: int) -> None:
-            if done >= 1 and not killed.is_set():
-                killed.set()
-                os.kill(pids[0], signal.SIGKILL)
+            if done >= 1 and not victim:
+                busy = [address for address, keys in client.processing().items() if keys]
+                if busy:
+                    victim.append(pids[busy[0]])
+                    os.kill(victim[0], signal.SIGKILL)
 
         ranking = lkm_pin.actuation.rank(
-            robot, samples=SAMPLES, sets=sets, executor=client.get_executor(), progress=kill_one
+            robot, samples=samples, sets=sets, executor=client.get_executor(), progress=kill_one
         )
-    assert killed.is_set()
-    assert ranking.rows == serial.rows
+    assert victim, "no worker was running a set after the first finished"
+    assert ranking.rows == expected.rows
+
+
+def test_an_interrupt_cancels_the_sets_queued_on_dask(robot, sets):
+    from distributed import Client, LocalCluster
+
+    with (
+        LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        with pytest.raises(Interrupted) as stop:
+            lkm_pin.actuation.rank(
+                robot,
+                samples=SAMPLES * 8,
+                sets=sets,
+                executor=client.get_executor(),
+                progress=_stop_after(1),
+            )
+        assert stop.value.done == 1 and len(stop.value.partial) == 1
+        # the queued sets are cancelled: the worker runs at most the one it had begun
+        assert _wait_for(lambda: not any(client.processing().values()), 30)
+
+
+def _wait_for(condition, timeout: float) -> bool:
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(0.05)
+    return condition()
+
+
+def test_a_worker_of_other_releases_is_refused(robot, sets, monkeypatch):
+    from lkm_pin.analysis import actuation
+    from lkm_pin.errors import SweepError
+    from lkm_pin.workers import dask_executor
+
+    with dask_executor(workers=1) as executor:
+        monkeypatch.setitem(actuation.VERSIONS, "lkm-pin", "0.0.0")  # this process only
+        with pytest.raises(SweepError, match=r"a worker runs \{'lkm-pin': '0.1.0'"):
+            lkm_pin.actuation.rank(robot, samples=4, sets=sets[:2], executor=executor)
+
+
+def test_a_local_cluster_that_cannot_start_is_one_line(monkeypatch):
+    from lkm_pin.workers import dask_executor
+
+    monkeypatch.setattr("lkm_pin.workers.CLUSTER_HOST", "lkm_pin.no_such_module")
+    with pytest.raises(LKMError, match=r"did not start: .*No module named lkm_pin.no_such_module"):
+        with dask_executor(workers=1):
+            pass
+
+
+def test_a_row_cut_short_by_a_crash_is_not_read(robot, sets, tmp_path):
+    out = tmp_path / "ranking.csv"
+    lkm_pin.actuation.rank(robot, samples=SAMPLES, sets=sets[:3], output=out, progress=False)
+    whole = out.read_text()
+    lines = whole.splitlines(keepends=True)
+    out.write_text("".join(lines[:-1]) + lines[-1][:20])  # the last row torn mid-line
+    assert len(read_rows(out, _key(robot))) == 2
+    again = lkm_pin.actuation.rank(robot, samples=SAMPLES, sets=sets[:3], output=out)
+    assert again.resumed == 2 and out.read_text() == whole
 
 
 def test_a_file_of_other_arguments_or_content_is_refused_and_left_as_is(robot, sets, tmp_path):

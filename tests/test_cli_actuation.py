@@ -38,9 +38,7 @@ def _body(path: Path) -> str:
 
 def _rows_in(path: Path, samples: int):
     robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
-    import numpy as np
-
-    return read_rows(path, arguments_key(robot.loop, samples, np.full(6, 0.3), 0))
+    return read_rows(path, arguments_key(robot.loop, samples, 0.3, 0))
 
 
 def test_actuation_prints_the_ranking_and_writes_the_csv_and_the_plot(tmp_path, capsys):
@@ -149,18 +147,27 @@ def test_ctrl_c_keeps_a_whole_file_and_the_same_command_continues(tmp_path, caps
     assert _body(csv) == _body(whole)
 
 
-def test_a_killed_lkm_leaves_no_cluster_behind(tmp_path):
-    process, _, err = _start(LONG, tmp_path)
+def test_a_killed_lkm_leaves_no_cluster_behind_and_its_file_continues(
+    tmp_path, capsys, monkeypatch
+):
+    process, _, _ = _start(LONG, tmp_path)
+    csv = tmp_path / "ranking.csv"
     try:
-        assert _wait_for(lambda: "ranking [" in err.text, START_TIMEOUT), err.text
-        assert _wait_for(lambda: len(_descendants(process.pid)) >= 3, START_TIMEOUT)
+        assert _wait_for(lambda: csv.exists() and len(_rows_in(csv, 200)) >= 1, START_TIMEOUT)
         tree = _descendants(process.pid)
-        os.kill(process.pid, signal.SIGKILL)
+        assert len(tree) >= 3
+        os.kill(process.pid, signal.SIGKILL)  # no handler runs: the host sees its stdin close
         process.wait(STOP_TIMEOUT)
     finally:
         process.kill()
         process.wait()
     assert _wait_for(lambda: not any(_alive(p) for p in tree), STOP_TIMEOUT * 3)
+    done = len(_rows_in(csv, 200))  # the rows appended before the kill, each whole
+    assert done >= 1 and "in progress" in csv.read_text().splitlines()[2]
+    monkeypatch.chdir(tmp_path)
+    assert main([*LONG[:-4], "-o", "ranking.csv", "--no-progress"]) == 0  # now serially
+    assert f"{done} taken from ranking.csv" in capsys.readouterr().out
+    assert "ranked" in csv.read_text().splitlines()[2]
 
 
 @pytest.mark.parametrize(
@@ -172,11 +179,15 @@ def test_a_killed_lkm_leaves_no_cluster_behind(tmp_path):
         (["--sets", "ABCDEF"], "ABCDEF.*singular"),
         (["--sets", "ABCJ"], "6 distinct joints"),
         (["--knot", "trefoil_48"], "at most 3003 candidate.*--sets, --draw"),
-        (["--knot", "unknot"], "rank 3 < 6 at home"),
+        (["--knot", "unknot"], "rank 3 < 6 there"),
+        (["--knot", "trefoil_grid"], "rank 3 < 6 there"),
+        (["--draw", "5000"], "--draw: got 5000; expected at most 3003 candidate sets"),
+        (["--scheduler", "tls://127.0.0.1:8786"], "tcp://HOST:PORT"),
+        (["--scheduler", "tcp://127.0.0.1:99999"], "PORT 1-65535"),
         (["-o", "ranking.txt"], r"\.csv"),
         (["--plot", "ranking.gif"], r"\.png"),
         (["--top", "0"], "--top"),
-        (["--range", "4"], r"\(0, pi\]"),
+        (["--range", "4"], r"--range: got 4.0; expected a half-width in \(0, pi\]"),
         (["--draw", "3", "--sets", "ABCJKL"], "not allowed with"),
         (["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"], "not allowed with"),
     ],

@@ -39,10 +39,15 @@ Every row is a function of (loop, set, samples, active_range, seed) alone,
 computed the same way wherever it runs, so a ranking is the same whatever
 the executor and in whatever order the sets finish.
 
-With an ``output`` file the ranking is written as CSV after every finished
-set, whole (a temporary file renamed over it): an interrupted sweep leaves
-a valid file of the sets done, and a rerun with the same arguments and
-output takes them from it and evaluates only the rest.
+With an ``output`` file, each finished set's row is appended to it as it
+finishes (one write of the whole line, then fsync), after a header written
+whole; when the sweep ends, finished, interrupted or stopped by a failed
+task, the file is rewritten whole, ranked (a temporary file renamed over
+it). So the file is a valid ranking at every moment, and a rerun with the
+same arguments and output takes its rows and evaluates only the rest. The
+arguments a row depends on, the releases of lkm-pin and Pinocchio among
+them, are in the file's second line; a file of other arguments is refused
+and left as it is.
 """
 
 from __future__ import annotations
@@ -54,18 +59,20 @@ import io
 import itertools
 import json
 import math
+import os
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+import pinocchio as pin
+from numpy.typing import NDArray
 
 from .. import __version__
-from ..errors import InputError, Interrupted, LKMError, StopReason
+from ..errors import InputError, Interrupted, LKMError, StopReason, SweepError
 from ..files import atomic_path, check_suffix, check_writable, write_text
 from ..inputs import LOOP_CONSTRAINTS, as_real_array, check_count, format_joint_set, parse_active
 from ..model import Actuation, LoopModel
@@ -85,6 +92,9 @@ from .workspace import sample as sample_workspace
 #: Largest number of candidate sets, C(n, n - 6), a sweep takes without ``sets`` or
 #: ``draw``: the figure-eight's C(14, 6) = 3003. Larger knots need one of them.
 MAX_CANDIDATES = 3003
+#: The releases a row's figures depend on: a worker must run the same, and a file made
+#: with others is not resumed.
+VERSIONS = {"lkm-pin": __version__, "pinocchio": str(pin.__version__)}
 #: Version of the CSV layout; a file of another layout is not resumed.
 FORMAT = 1
 #: First line of a ranking file.
@@ -283,7 +293,7 @@ def condition_on_image(matrix: NDArray[np.float64]) -> tuple[float, int]:
 
 
 def evaluate(
-    loop: LoopModel, active: Sequence[int], samples: int, half: NDArray[np.float64], seed: int
+    loop: LoopModel, active: Sequence[int], samples: int, half: float, seed: int
 ) -> ActuationRow:
     """The row of one active set (unranked): condition, dexterity, workspace figures."""
     actuation = Actuation(loop.labels, tuple(active))
@@ -321,10 +331,10 @@ def _loop_from(urdf: str) -> LoopModel:
 
 
 def _evaluate_remote(
-    urdf: str, active: tuple[int, ...], samples: int, half: tuple[float, ...], seed: int
-) -> ActuationRow:
-    """In a worker: :func:`evaluate` on a loop model of the worker's own, built from text."""
-    return evaluate(_loop_from(urdf), active, samples, np.array(half), seed)
+    urdf: str, active: tuple[int, ...], samples: int, half: float, seed: int
+) -> tuple[ActuationRow, dict[str, str]]:
+    """In a worker: :func:`evaluate` on a loop model of its own, built from text; its versions."""
+    return evaluate(_loop_from(urdf), active, samples, half, seed), dict(VERSIONS)
 
 
 # ---------------------------------------------------------------------- the sets
@@ -361,11 +371,13 @@ def select_sets(
       ``max_candidates`` candidates.
 
     Raises:
-        InputError: For both at once, a bad count, or too many candidates.
+        InputError: For both at once, a bad count, more than ``max_candidates``
+            candidates (or drawn) without ``sets``, an inadmissible given set, or
+            a knot with no admissible set at home.
         ActiveSetError: For a set that is not n - 6 distinct joints.
-        SingularActiveSetError: Never; an inadmissible given set is an InputError.
     """
     n, count = loop.n, candidate_count(loop)
+    knot = f"the knot {loop.knot.name or '(unnamed)'} ({n} joints)"
     if sets is not None and draw is not None:
         raise InputError("draw", draw, "None when sets are given (one way to narrow the sweep)")
     if sets is not None:
@@ -386,34 +398,43 @@ def select_sets(
         return chosen
     if draw is not None:
         draw = check_count("draw", draw, 1, "a positive number of candidate sets to draw")
-        picked, regular = _drawn(loop, min(draw, count), seed)
-        found = [s for s, ok in zip(picked, regular, strict=True) if ok]
-    elif count > max_candidates:
+        if draw > max_candidates:
+            raise InputError(
+                "draw", draw, f"at most {max_candidates} candidate sets (the bound of a sweep)"
+            )
+    rank = _home_rank(loop)
+    if rank < LOOP_CONSTRAINTS:
         raise InputError(
             "robot",
-            f"{loop.knot.name or 'a knot'} of {n} joints",
+            knot,
+            f"a knot with an admissible active set at home (its loop Jacobian has rank {rank} "
+            "< 6 there, so no J_p is invertible)",
+        )
+    if draw is not None:
+        picked, regular = _drawn(loop, min(draw, count), seed)
+        found = [s for s, ok in zip(picked, regular, strict=True) if ok]
+        if not found:
+            raise InputError(
+                "draw", draw, f"more candidates: none of the {draw} drawn is admissible"
+            )
+        return found
+    if count > max_candidates:
+        raise InputError(
+            "robot",
+            knot,
             f"a knot with at most {max_candidates} candidate active sets (it has C({n}, 6) = "
             f"{count}); narrow the sweep with sets= or draw= (--sets, --draw)",
         )
-    else:
-        every = list(itertools.combinations(range(n), n - LOOP_CONSTRAINTS))
-        found = [s for s, ok in zip(every, _admissible(loop, every), strict=True) if ok]
-    if not found:
-        default = Actuation(loop.labels, tuple(range(n - LOOP_CONSTRAINTS)))
-        scaled = normalise_lengths(compute_loop_jacobian(loop, default, None), loop.scale)
-        sigma = np.linalg.svd(scaled, compute_uv=False)
-        rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
-        why = (
-            f"its loop Jacobian has rank {rank} < 6 at home, so no J_p is invertible"
-            if rank < LOOP_CONSTRAINTS
-            else f"none of the {min(int(draw or 0), count)} drawn is; draw more"
-        )
-        raise InputError(
-            "robot",
-            f"{loop.knot.name or 'a knot'} of {n} joints",
-            f"a knot with an admissible active set at home ({why})",
-        )
-    return found
+    every = list(itertools.combinations(range(n), n - LOOP_CONSTRAINTS))
+    return [s for s, ok in zip(every, _admissible(loop, every), strict=True) if ok]
+
+
+def _home_rank(loop: LoopModel) -> int:
+    """Rank of the length-normalised loop Jacobian at home."""
+    default = Actuation(loop.labels, tuple(range(loop.n - LOOP_CONSTRAINTS)))
+    scaled = normalise_lengths(compute_loop_jacobian(loop, default, None), loop.scale)
+    sigma = np.linalg.svd(scaled, compute_uv=False)
+    return int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
 
 
 def _drawn(
@@ -422,7 +443,7 @@ def _drawn(
     """``draw`` distinct candidates drawn uniformly with the seed (sorted); which are admissible."""
     n, count = loop.n, candidate_count(loop)
     rng = np.random.default_rng(seed)
-    if count <= MAX_ACTIVE_SET_CANDIDATES and draw * 2 >= count:
+    if count <= MAX_ACTIVE_SET_CANDIDATES:  # pick by index among all
         every = list(itertools.combinations(range(n), n - LOOP_CONSTRAINTS))
         picked = sorted(every[i] for i in rng.choice(count, size=draw, replace=False))
     else:
@@ -443,20 +464,19 @@ def _drawn(
 
 
 def _ranked(rows: Iterable[ActuationRow]) -> tuple[ActuationRow, ...]:
+    """Rows sorted by score (ties by label), with their ranks and Pareto marks."""
     ordered = sorted(rows, key=lambda r: (-r.score, r.active))
+    # larger is better in every column: hull volume, -dexterity, -condition
     figures = np.array([[r.hull_volume, -r.dexterity, -r.condition] for r in ordered]).reshape(
         len(ordered), 3
     )
-    out = []
-    for i, r in enumerate(ordered):
-        beaten = (figures >= figures[i]).all(axis=1) & (figures > figures[i]).any(axis=1)
-        out.append(replace(r, rank=i + 1, pareto=not bool(beaten.any())))
-    return tuple(out)
+    at_least = (figures[:, None, :] >= figures[None, :, :]).all(axis=2)  # [j, i]: j >= i
+    better = (figures[:, None, :] > figures[None, :, :]).any(axis=2)
+    beaten: NDArray[np.bool_] = np.asarray((at_least & better).any(axis=0))
+    return tuple(replace(r, rank=i + 1, pareto=not bool(beaten[i])) for i, r in enumerate(ordered))
 
 
-def arguments_key(
-    loop: LoopModel, samples: int, half: NDArray[np.float64], seed: int
-) -> dict[str, object]:
+def arguments_key(loop: LoopModel, samples: int, half: float, seed: int) -> dict[str, object]:
     """What a row depends on: a ranking file is resumed only with the same key."""
     canonical = loop.to_urdf(tuple(range(loop.n - LOOP_CONSTRAINTS)))
     return {
@@ -464,21 +484,75 @@ def arguments_key(
         "knot": loop.knot.name or "lattice knot",
         "model": "sha256:" + hashlib.sha256(canonical.encode()).hexdigest()[:16],
         "samples": samples,
-        "active_range": [float(x) for x in half],
+        "active_range": float(half),
         "seed": seed,
         "interference": True,
         "score": SCORE,
+        "versions": dict(VERSIONS),
     }
 
 
-def _file_text(key: dict[str, object], ranking: Ranking) -> str:
-    header = [
-        f"{MAGIC} (lkm-pin {__version__})",
-        "# arguments: " + json.dumps(key, sort_keys=True),
-        f"# sets: {len(ranking.rows)} of {ranking.selected} evaluated"
-        + ("" if ranking.complete else " (a rerun with the same arguments continues)"),
-    ]
-    return "\n".join(header) + "\n" + ranking.to_csv()
+def _header(key: dict[str, object], status: str) -> str:
+    return (
+        f"{MAGIC} (lkm-pin {__version__})\n"
+        f"# arguments: {json.dumps(key, sort_keys=True)}\n"
+        f"# sets: {status}\n" + ",".join(COLUMNS) + "\n"
+    )
+
+
+def _line(row: ActuationRow, ranked: bool) -> str:
+    values = row.as_dict()
+    if not ranked:
+        values["rank"], values["pareto"] = "", ""
+    out = io.StringIO()
+    csv.DictWriter(out, fieldnames=COLUMNS, lineterminator="\n").writerow(
+        {k: _cell(v) for k, v in values.items()}
+    )
+    return out.getvalue()
+
+
+class _Journal:
+    """The output file while a sweep runs: rows appended as they finish, ranked at the end.
+
+    Opening rewrites the file whole (a temporary file renamed over it) with
+    the rows it already holds; each finished row is then appended with one
+    ``write`` of its whole line and an fsync, so the file is a valid ranking
+    file at every moment, its rows in the order they finished. A line cut by
+    a crash has no line end, and :func:`read_rows` drops it. :meth:`finish`
+    rewrites the file whole, ranked.
+    """
+
+    def __init__(self, target: Path, key: dict[str, object], rows: Sequence[ActuationRow]) -> None:
+        self.target, self.key = target, key
+        status = "in progress, rows in the order they finished (a rerun continues)"
+        write_text(target, _header(key, status) + "".join(_line(r, False) for r in rows), "output")
+        try:
+            self.fd: int | None = os.open(target, os.O_WRONLY | os.O_APPEND)
+        except OSError as exc:
+            raise InputError("output", str(target), f"a writable file ({exc.strerror})") from None
+
+    def append(self, row: ActuationRow) -> None:
+        data = _line(row, False).encode()
+        assert self.fd is not None
+        try:
+            written = os.write(self.fd, data)
+            os.fsync(self.fd)
+        except OSError as exc:
+            raise InputError(
+                "output", str(self.target), f"a writable file ({exc.strerror})"
+            ) from None
+        if written != len(data):
+            raise InputError("output", str(self.target), "a file with room for the ranking")
+
+    def finish(self, ranking: Ranking) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+        status = f"{len(ranking.rows)} of {ranking.selected} evaluated, ranked" + (
+            "" if ranking.complete else " (a rerun with the same arguments continues)"
+        )
+        body = "".join(_line(r, True) for r in ranking.rows)
+        write_text(self.target, _header(self.key, status) + body, "output")
 
 
 def read_rows(path: Path, key: dict[str, object], option: str = "output") -> list[ActuationRow]:
@@ -514,6 +588,8 @@ def read_rows(path: Path, key: dict[str, object], option: str = "output") -> lis
             str(path),
             f"a ranking made with the same arguments, or a new file (it holds {held})",
         )
+    if not text.endswith("\n"):
+        lines = lines[:-1]  # a row cut short by a crash: not a row
     body = [line for line in lines if not line.startswith("#")]
     rows = []
     try:
@@ -545,7 +621,7 @@ def sweep(
     loop: LoopModel,
     sets: list[tuple[int, ...]],
     samples: int,
-    half: NDArray[np.float64],
+    half: float,
     seed: int,
     executor: Executor | None = None,
     output: str | Path | None = None,
@@ -571,78 +647,118 @@ def sweep(
             )
         done = {row.active: row for row in stored}
     resumed = len(done)
-    name = loop.knot.name or "lattice knot"
     total = len(wanted)
 
     def result() -> Ranking:
         return Ranking(
             _ranked(done.values()),
-            name,
+            loop.knot.name or "lattice knot",
             candidate_count(loop),
             total,
             resumed,
             time.perf_counter() - start,
         )
 
+    journal = None if target is None else _Journal(target, key, list(done.values()))
+
     def record(row: ActuationRow) -> None:
+        if journal is not None:
+            journal.append(row)  # first: a row counted done is in the file
         done[row.active] = row
-        if target is not None:
-            write_text(target, _file_text(key, result()), "output")
         if progress:
             progress(len(done), total)
 
     if progress:
         progress(len(done), total)
-    pending = [s for label, s in wanted.items() if label not in done]
-    futures: list[Future[ActuationRow]] = []
+    pending = [(label, s) for label, s in wanted.items() if label not in done]
+    futures: dict[Future[tuple[ActuationRow, dict[str, str]]], str] = {}
+    failure: tuple[str, BaseException] | None = None
     try:
-        if target is not None and not target.exists():
-            write_text(target, _file_text(key, result()), "output")  # a valid file from the start
         if executor is None:
-            for s in pending:
-                record(evaluate(loop, s, samples, half, seed))
+            for label, s in pending:
+                try:
+                    row = evaluate(loop, s, samples, half, seed)
+                except LKMError as exc:
+                    failure = (label, exc)
+                    break
+                record(row)
         else:
-            urdf = loop.to_urdf(pending[0]) if pending else ""
-            spread = tuple(float(x) for x in half)
-            futures = [
-                executor.submit(_evaluate_remote, urdf, s, samples, spread, seed) for s in pending
-            ]
-            remaining = set(futures)
-            while remaining:
-                finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                for future in sorted(finished, key=futures.index):
-                    record(future.result())
+            urdf = loop.to_urdf(pending[0][1]) if pending else ""
+            for label, s in pending:  # one at a time: an interrupt cancels what was submitted
+                futures[executor.submit(_evaluate_remote, urdf, s, samples, half, seed)] = label
+            for future in as_completed(futures):
+                try:
+                    row = _checked(*future.result())
+                except Exception as exc:  # a worker died, a cluster went away, a task failed
+                    failure = (futures[future], exc)
+                    break
+                record(row)
+            if failure is not None:
+                for future in futures:
+                    future.cancel()
+                for future, label in futures.items():  # rows that finished meanwhile are kept
+                    if label not in done and future.done() and not future.cancelled():
+                        with contextlib.suppress(Exception):
+                            record(_checked(*future.result(timeout=0)))
     except KeyboardInterrupt:
         for future in futures:
             future.cancel()
-        raise Interrupted("sets", len(done), total, result()) from None
-    except LKMError:
+        partial = result()
+        if journal is not None:
+            journal.finish(partial)
+        _end_line(progress)
+        raise Interrupted("sets", len(done), total, partial) from None
+    except BaseException:
         for future in futures:
             future.cancel()
         raise
-    except Exception as exc:  # a worker died, a cluster went away
-        for future in futures:
-            future.cancel()
-        where = (
-            f"; the {len(done)} sets done are in {target} (run again to continue)" if target else ""
-        )
+    ranking = result()
+    if journal is not None:
+        journal.finish(ranking)
+    if failure is not None:
+        _end_line(progress)
+        label, cause = failure
+        words = " ".join(str(cause).split()) or "no message"
+        kind = "" if isinstance(cause, LKMError) else f"{type(cause).__name__}: "
+        where = f"; they are in {target} (run again to continue)" if target else ""
+        raise SweepError(
+            f"the sweep stopped after {len(done)} of {total} sets: set {label} failed: "
+            f"{kind}{words}{where}",
+            ranking,
+        ) from cause
+    return ranking
+
+
+def _checked(row: ActuationRow, versions: dict[str, str]) -> ActuationRow:
+    """A worker's row, if the worker runs the releases this process does."""
+    if versions != VERSIONS:
         raise LKMError(
-            f"the sweep stopped after {len(done)} of {total} sets: "
-            f"{type(exc).__name__}: {' '.join(str(exc).split()) or 'no message'}{where}"
-        ) from exc
-    return result()
-
-
-def check_range(active_range: float | ArrayLike, count: int) -> NDArray[np.float64]:
-    """Half-widths of the active box, one per active joint, each in (0, pi] [rad]."""
-    spread = as_real_array(active_range)
-    ok = spread.shape in ((), (count,))
-    half = np.broadcast_to(spread, (count,)).astype(float) if ok else np.full(count, np.nan)
-    if not (np.isfinite(half).all() and (half > 0).all() and (half <= math.pi).all()):
-        raise InputError(
-            "active_range", active_range, f"one half-width or {count}, each in (0, pi] [rad]"
+            f"a worker runs {versions}, this process {VERSIONS}: install the same releases"
         )
-    return half
+    return row
+
+
+def _end_line(progress: object) -> None:
+    """End a progress bar's line, so that what follows starts on a line of its own."""
+    close = getattr(progress, "close", None)
+    if callable(close):
+        close()
+
+
+def check_range(active_range: object) -> float:
+    """One half-width of the active box for every set, in (0, pi] [rad].
+
+    One value, not one per joint: the sets drive different joints, and each is
+    sampled within the same box so that they are compared on the same draw.
+    """
+    value = as_real_array(active_range)
+    if value.shape != () or not (0 < float(value) <= math.pi):
+        raise InputError(
+            "active_range",
+            active_range,
+            "one half-width in (0, pi] [rad] for every active joint of every set",
+        )
+    return float(value)
 
 
 def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: int = 5) -> Path:
@@ -684,7 +800,7 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
             facecolors="none",
             edgecolors="black",
             linewidths=0.8,
-            label="Pareto: not beaten on all three",
+            label="Pareto: no other set as good on all three and better on one",
         )
     for r in rows[:best]:
         ax.annotate(
@@ -710,7 +826,8 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
             )
     ax.set_xscale("log")
     ax.set_xlabel(
-        "dexterity: condition of active rates -> end-effector twist at home (1 is isotropic)"
+        "dexterity: condition number of active rates -> end-effector twist at home "
+        "(1 isotropic, larger worse)"
     )
     ax.set_ylabel("convex hull volume of the end-effector positions [units^3]")
     samples = ranking.rows[0].samples if ranking.rows else 0

@@ -754,6 +754,7 @@ def cmd_workspace(args: argparse.Namespace) -> int:
 def cmd_actuation(args: argparse.Namespace) -> int:
     """Rank every admissible active set; write the CSV incrementally and the plot."""
     from .. import actuation
+    from ..errors import SweepError
     from ..workers import check_scheduler, check_workers, dask_executor
 
     if args.workers is not None:
@@ -763,14 +764,26 @@ def cmd_actuation(args: argparse.Namespace) -> int:
     for option, value, low in (("--samples", args.samples, 1), ("--seed", args.seed, 0)):
         if value < low:
             raise InputError(option, value, f"a whole number >= {low}")
-    if args.draw is not None and args.draw < 1:
-        raise InputError("--draw", args.draw, "a positive number of candidate sets to draw")
+    if args.draw is not None and not 1 <= args.draw <= actuation.MAX_CANDIDATES:
+        raise InputError(
+            "--draw",
+            args.draw,
+            f"at most {actuation.MAX_CANDIDATES} candidate sets (the bound of a sweep), at least 1",
+        )
+    if not 0 < args.range <= math.pi:
+        raise InputError("--range", args.range, "a half-width in (0, pi] [rad]")
     if args.output:
         check_suffix(args.output, (".csv",), "--output")
         check_writable(args.output, "--output")
     if args.plot:
         check_suffix(args.plot, PLOT_SUFFIXES, "--plot")
         check_writable(args.plot, "--plot")
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise InputError(
+                "--plot", args.plot, 'no plot without matplotlib: pip install -e ".[workspace]"'
+            ) from None
     if args.top < 1:
         raise InputError("--top", args.top, "a positive number of rows to print")
     robot = _robot_from_args(args)
@@ -789,6 +802,7 @@ def cmd_actuation(args: argparse.Namespace) -> int:
             else f"on the Dask cluster at {args.scheduler}"
         )
     interrupted: Interrupted | None = None
+    stopped: SweepError | None = None
     with executor as pool:
         try:
             ranking = actuation.rank(
@@ -805,8 +819,9 @@ def cmd_actuation(args: argparse.Namespace) -> int:
         except Interrupted as exc:
             interrupted = exc
             ranking = cast("actuation.Ranking", exc.partial)
-    if interrupted is not None and not args.no_progress:
-        print(file=sys.stderr)
+        except SweepError as exc:  # a worker died, the cluster went away: the rows done are kept
+            stopped = exc
+            ranking = cast("actuation.Ranking", exc.partial)
     name = robot.knot.name or "lattice knot"
     how = (
         "the sets given"
@@ -849,6 +864,9 @@ def cmd_actuation(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return interrupt_status()
+    if stopped is not None:
+        print(f"lkm actuation: {' '.join(str(stopped).split())}", file=sys.stderr)
+        return EXIT_STOPPED
     return 0
 
 
