@@ -773,6 +773,7 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib.colors import LogNorm
+        from matplotlib.ticker import FormatStrFormatter, NullFormatter
     except ImportError as exc:
         raise LKMError("the ranking plot needs matplotlib: pip install lkm-pin[workspace]") from exc
     rows = [r for r in ranking.rows if math.isfinite(r.dexterity)]
@@ -781,7 +782,7 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
     x = np.array([r.dexterity for r in rows])
     y = np.array([r.hull_volume for r in rows])
     c = np.array([r.condition for r in rows])
-    figure, ax = plt.subplots(figsize=(9, 6.5))
+    figure, ax = plt.subplots(figsize=(9, 7))
     points = ax.scatter(
         x,
         y,
@@ -790,7 +791,9 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
         cmap="viridis_r",
         norm=LogNorm(vmin=c.min(), vmax=max(c.max(), c.min() * 1.01)),
     )
-    figure.colorbar(points, ax=ax, label="condition of J_p at home")
+    bar = figure.colorbar(points, ax=ax, label="condition of J_p at home (1 best)")
+    bar.ax.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+    bar.ax.yaxis.set_minor_formatter(FormatStrFormatter("%g"))
     front = [r for r in rows if r.pareto]
     if front:
         ax.scatter(
@@ -802,14 +805,29 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
             linewidths=0.8,
             label="Pareto: no other set as good on all three and better on one",
         )
+    # each label off its point, towards the middle of the axes, moved up or down until it
+    # clears the labels placed before it (display coordinates), with a line to its point
+    ax.set_xscale("log")
+    ax.get_xlim(), ax.get_ylim()  # settle the limits, so that transData is final
+    to_display = ax.transData.transform
+    placed: list[tuple[float, float]] = []
     for r in rows[:best]:
+        px, py = to_display((r.dexterity, r.hull_volume))
+        (x0, y0), (x1, y1) = to_display((x.min(), y.min())), to_display((x.max(), y.max()))
+        dx = 30.0 if (px - x0) < 0.6 * (x1 - x0) else -120.0
+        dy = -30.0 if (py - y0) > 0.6 * (y1 - y0) else 26.0
+        while any(abs(px + dx - qx) < 115 and abs(py + dy - qy) < 20 for qx, qy in placed):
+            dy += 22.0 if dy > 0 else -22.0
+        placed.append((px + dx, py + dy))
         ax.annotate(
             f"{r.rank}. {r.active}",
             (r.dexterity, r.hull_volume),
-            xytext=(6, 4),
+            xytext=(dx / figure.dpi * 72, dy / figure.dpi * 72),
             textcoords="offset points",
             fontsize=9,
             fontweight="bold",
+            arrowprops={"arrowstyle": "-", "color": "black", "linewidth": 0.7},
+            bbox={"boxstyle": "round,pad=0.2", "facecolor": "white", "alpha": 0.85},
         )
     if mark is not None:
         with contextlib.suppress(InputError):
@@ -824,7 +842,10 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
                 zorder=5,
                 label=f"{m.active} (rank {m.rank} of {len(ranking)})",
             )
-    ax.set_xscale("log")
+    ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(
+        FormatStrFormatter("%g") if x.max() / x.min() < 30 else NullFormatter()
+    )
     ax.set_xlabel(
         "dexterity: condition number of active rates -> end-effector twist at home "
         "(1 isotropic, larger worse)"
@@ -837,7 +858,7 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
         f"score = {SCORE}; best five labelled"
     )
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="best")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.11), ncol=2, frameon=False)
     figure.tight_layout()
     target = check_suffix(output, (".png", ".pdf", ".svg"), "plot")
     try:
