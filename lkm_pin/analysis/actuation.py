@@ -135,8 +135,8 @@ class ActuationRow:
         rejected: Rejected samples per :class:`~lkm_pin.errors.StopReason`.
         score: The score (module docstring); higher is better.
         rank: 1-based position in the ranking (0 before ranking).
-        pareto: Whether no other row beats this one on hull volume, dexterity
-            and condition together (False before ranking).
+        pareto: Whether no other row is at least as good on all three of hull
+            volume, dexterity and condition and better on one (False before ranking).
     """
 
     active: str
@@ -203,6 +203,8 @@ class Ranking:
 
     def row(self, active: str) -> ActuationRow:
         """The row of an active set, by its labels (in any order)."""
+        if not isinstance(active, str):
+            raise InputError("active", active, "an active set as labels, e.g. ABCJKL")
         wanted = _label_key(active)
         for row in self.rows:
             if _label_key(row.active) == wanted:
@@ -217,12 +219,7 @@ class Ranking:
 
     def to_csv(self) -> str:
         """The rows as CSV, without the file's comment lines."""
-        out = io.StringIO()
-        writer = csv.DictWriter(out, fieldnames=COLUMNS, lineterminator="\n")
-        writer.writeheader()
-        for row in self.rows:
-            writer.writerow({k: _cell(v) for k, v in row.as_dict().items()})
-        return out.getvalue()
+        return ",".join(COLUMNS) + "\n" + "".join(_line(row, True) for row in self.rows)
 
     def __str__(self) -> str:
         return table(self.rows[:10])
