@@ -1328,9 +1328,20 @@ def build_parser() -> argparse.ArgumentParser:
     _add_knot_options(ws)
     ws.set_defaults(func=cmd_workspace)
 
-    act = sub.add_parser("actuation", help="rank every admissible set of active joints")
-    act.add_argument("--samples", type=int, default=2000, help="workspace samples per set")
-    act.add_argument("--range", type=float, default=0.3, help="half-width of the active box [rad]")
+    act = sub.add_parser(
+        "actuation",
+        help="rank every admissible set of active joints",
+        description="Evaluate every admissible set of active joints at home (condition of J_p, "
+        "dexterity of the end-effector map, a workspace sample with interference checked) and "
+        "rank them by score = (hull_volume / L^3) / (condition * dexterity). With -o the rows "
+        "are kept as they finish, and the same command continues an interrupted sweep.",
+    )
+    act.add_argument(
+        "--samples", type=int, default=2000, help="workspace samples per set (default 2000)"
+    )
+    act.add_argument(
+        "--range", type=float, default=0.3, help="half-width of the active box [rad] (0.3)"
+    )
     act.add_argument("--seed", type=int, default=0, help="seed of the workspace draw (and --draw)")
     place = act.add_mutually_exclusive_group()
     place.add_argument(
@@ -1343,13 +1354,16 @@ def build_parser() -> argparse.ArgumentParser:
     narrow.add_argument("--sets", nargs="+", default=None, help="these active sets, e.g. ABCJKL")
     narrow.add_argument("--draw", type=int, default=None, help="draw this many candidate sets")
     act.add_argument(
-        "-o", "--output", default=None, help="CSV written after every set; rerun to continue"
+        "-o", "--output", default=None, help="CSV of the rows, kept as they finish; rerun to continue"
     )
     act.add_argument("--plot", default=None, help="write the plot here (.png, .pdf or .svg)")
     act.add_argument("--top", type=int, default=10, help="rows to print (default 10)")
     act.add_argument("--link-radius", type=float, default=None, help="stick radius [units]")
     act.add_argument("--no-progress", action="store_true", help="no progress bar")
     _add_knot_options(act)
+    for action in act._actions:
+        if "--active" in action.option_strings:
+            action.help = "the set to mark in the table and the plot (default: the knot's, ABCJKL)"
     act.set_defaults(func=cmd_actuation)
 
     knots = sub.add_parser("knots", help="the catalogue of lattice knots")
