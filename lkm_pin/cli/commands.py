@@ -1354,7 +1354,10 @@ def build_parser() -> argparse.ArgumentParser:
     narrow.add_argument("--sets", nargs="+", default=None, help="these active sets, e.g. ABCJKL")
     narrow.add_argument("--draw", type=int, default=None, help="draw this many candidate sets")
     act.add_argument(
-        "-o", "--output", default=None, help="CSV of the rows, kept as they finish; rerun to continue"
+        "-o",
+        "--output",
+        default=None,
+        help="CSV of the rows, kept as they finish (rerun: continue)",
     )
     act.add_argument("--plot", default=None, help="write the plot here (.png, .pdf or .svg)")
     act.add_argument("--top", type=int, default=10, help="rows to print (default 10)")
