@@ -94,7 +94,8 @@ def rank(
             lists) instead of every admissible one; each must be admissible.
         draw: Evaluate the admissible ones among this many candidates drawn
             uniformly (seeded), for knots with too many to sweep.
-        output: A CSV file rewritten whole after every finished set; if it
+        output: A CSV file: each finished set's row is appended as it
+            finishes, and the file rewritten whole, ranked, at the end; if it
             holds a ranking of the same arguments, its rows are taken and only
             the other sets evaluated.
         progress: True or False to force a progress bar on stderr, a callback

@@ -32,6 +32,7 @@ import sys
 import tempfile
 import threading
 import time
+import warnings
 from collections.abc import Iterator
 from concurrent.futures import Executor, ProcessPoolExecutor
 from typing import Any
@@ -168,8 +169,8 @@ def _start_cluster(count: int) -> tuple[subprocess.Popen[bytes], str]:
     pipe that nobody reads), whose last line explains a failed start.
     """
     read, write = os.pipe()
-    log = tempfile.TemporaryFile()
     try:
+        log = tempfile.TemporaryFile()
         host = subprocess.Popen(
             [sys.executable, "-m", CLUSTER_HOST, str(count), str(write)],
             stdin=subprocess.PIPE,
@@ -180,7 +181,8 @@ def _start_cluster(count: int) -> tuple[subprocess.Popen[bytes], str]:
         )
     except BaseException:
         os.close(read)
-        log.close()
+        with contextlib.suppress(NameError):
+            log.close()
         raise
     finally:
         os.close(write)
@@ -196,7 +198,8 @@ def _start_cluster(count: int) -> tuple[subprocess.Popen[bytes], str]:
             text += chunk
         line = text.decode(errors="replace").strip()
         if not line.startswith("address="):
-            host.kill()
+            with contextlib.suppress(OSError):
+                os.killpg(host.pid, signal.SIGKILL)  # the host and whatever it started
             host.wait()
             log.seek(0)
             lines = log.read().decode(errors="replace").strip().splitlines()
@@ -234,7 +237,9 @@ def _check_cluster(client: Any, address: str) -> None:
             f"a Dask scheduler with workers (none joined in {DASK_CONNECT_TIMEOUT:g} s)",
         ) from None
     try:
-        client.get_versions(check=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a mismatch is only a warning to Dask
+            client.get_versions(check=True)
     except Exception as exc:
         raise InputError(
             "scheduler",

@@ -17,8 +17,10 @@ import dataclasses
 import itertools
 import math
 import os
+import re
 import signal
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -201,7 +203,7 @@ def test_every_admissible_set_is_swept_and_larger_knots_need_narrowing(robot, ad
     assert again.rows == drawn.rows  # the draw is seeded
     few = select_sets(robot.loop, draw=100, seed=5)
     assert len(set(few)) == len(few) and set(few) <= set(chosen) and len(few) > 50
-    for name in ("unknot", "trefoil_grid"):  # flat at home: rank J = 3, nothing to rank
+    for name in ("unknot", "trefoil_grid", "torus_2_5"):  # flat at home: rank J = 3
         flat = lkm_pin.KnotManipulator(catalog.get(name))
         for options in ({}, {"draw": 5}):
             with pytest.raises(InputError, match=r"rank 3 < 6 there"):
@@ -316,13 +318,15 @@ def test_a_killed_dask_worker_is_replaced_and_the_rows_are_the_same(robot, sets)
 
 
 def test_an_interrupt_cancels_the_sets_queued_on_dask(robot, sets):
-    from distributed import Client, LocalCluster
+    """One worker, six sets: after the first row, at most the set already running also runs."""
+    from distributed import Client, LocalCluster, get_task_stream
 
     with (
         LocalCluster(
             n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
         ) as cluster,
         Client(cluster) as client,
+        get_task_stream(client) as stream,
     ):
         with pytest.raises(Interrupted) as stop:
             lkm_pin.actuation.rank(
@@ -333,13 +337,14 @@ def test_an_interrupt_cancels_the_sets_queued_on_dask(robot, sets):
                 progress=_stop_after(1),
             )
         assert stop.value.done == 1 and len(stop.value.partial) == 1
-        # the queued sets are cancelled: the worker runs at most the one it had begun
         assert _wait_for(lambda: not any(client.processing().values()), 30)
+        time.sleep(2.0)  # were any left queued, the worker would now be running them
+        assert not any(client.processing().values())
+    ran = [t for t in stream.data if "_evaluate_remote" in t["key"]]
+    assert 1 <= len(ran) <= 2 < len(sets), [t["key"] for t in ran]
 
 
 def _wait_for(condition, timeout: float) -> bool:
-    import time
-
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if condition():
@@ -355,7 +360,8 @@ def test_a_worker_of_other_releases_is_refused(robot, sets, monkeypatch):
 
     with dask_executor(workers=1) as executor:
         monkeypatch.setitem(actuation.VERSIONS, "lkm-pin", "0.0.0")  # this process only
-        with pytest.raises(SweepError, match=r"a worker runs \{'lkm-pin': '0.1.0'"):
+        runs = re.escape(f"a worker runs {{'lkm-pin': '{lkm_pin.__version__}'")
+        with pytest.raises(SweepError, match=runs):
             lkm_pin.actuation.rank(robot, samples=4, sets=sets[:2], executor=executor)
 
 
@@ -451,3 +457,27 @@ def test_rows_round_trip_through_the_file_exactly(robot, serial, tmp_path):
     lkm_pin.actuation.rank(robot, samples=SAMPLES, sets=[best.active], output=out, progress=False)
     (row,) = read_rows(out, _key(robot))
     assert row == dataclasses.replace(best, rank=0, pareto=False)  # ranks are the file's order
+
+
+def test_a_ranked_rewrite_that_fails_keeps_the_rows_and_the_result(
+    robot, sets, tmp_path, monkeypatch
+):
+    """The ranked rewrite fails (a full disk): the rows appended stay, the ranking is returned."""
+    from lkm_pin.analysis import actuation
+
+    out = tmp_path / "ranking.csv"
+
+    def refuse(path, text, option="path"):
+        raise InputError(option, str(path), "a writable file path (No space left on device)")
+
+    def fail_later(done: int, total: int) -> None:
+        if done == 1:  # after the journal is open: only the ranked rewrite fails
+            monkeypatch.setattr(actuation, "write_text", refuse)
+
+    with pytest.warns(UserWarning, match="keeps its rows in the order they finished"):
+        ranking = lkm_pin.actuation.rank(
+            robot, samples=SAMPLES, sets=sets[:3], output=out, progress=fail_later
+        )
+    assert ranking.complete and len(ranking) == 3
+    assert "in progress" in out.read_text().splitlines()[2]
+    assert sorted(r.active for r in read_rows(out, _key(robot))) == sorted(sets[:3])

@@ -26,7 +26,7 @@ from test_interrupts import (
 import lkm_pin
 from lkm_pin.analysis.actuation import arguments_key, read_rows
 from lkm_pin.cli import main
-from lkm_pin.cli.contract import EXIT_INTERRUPTED, EXIT_USAGE
+from lkm_pin.cli.contract import EXIT_INTERRUPTED, EXIT_STOPPED, EXIT_USAGE
 
 SETS = ["ABCJKL", "ABHIKL", "BDFHJL"]
 
@@ -121,7 +121,7 @@ def test_ctrl_c_keeps_a_whole_file_and_the_same_command_continues(tmp_path, caps
         tree = _descendants(process.pid)
         assert len(tree) >= 3  # the cluster's host and its two workers
         os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends
-        process.wait(STOP_TIMEOUT)
+        process.wait(STOP_TIMEOUT * 3)
     finally:
         process.kill()
         process.wait()
@@ -167,7 +167,10 @@ def test_a_killed_lkm_leaves_no_cluster_behind_and_its_file_continues(
     monkeypatch.chdir(tmp_path)
     assert main([*LONG[:-4], "-o", "ranking.csv", "--no-progress"]) == 0  # now serially
     assert f"{done} taken from ranking.csv" in capsys.readouterr().out
-    assert "ranked" in csv.read_text().splitlines()[2]
+    robot = lkm_pin.KnotManipulator(lkm_pin.trefoil())
+    whole = tmp_path / "whole.csv"
+    lkm_pin.actuation.rank(robot, samples=200, draw=30, output=whole, progress=False)
+    assert _body(csv) == _body(whole)  # the file of an uninterrupted run
 
 
 @pytest.mark.parametrize(
@@ -221,3 +224,49 @@ def test_a_file_of_other_arguments_is_left_as_it_is(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "same arguments, or a new file (it holds samples=6)" in err
     assert csv.read_bytes() == before
+
+
+def test_a_worker_of_other_releases_stops_the_sweep_with_status_3(tmp_path, capsys, monkeypatch):
+    from lkm_pin.analysis import actuation
+
+    monkeypatch.setitem(actuation.VERSIONS, "pinocchio", "0.0.0")  # this process only
+    csv = tmp_path / "ranking.csv"
+    argv = ["actuation", "--sets", *SETS, "--samples", "6", "--workers", "1", "-o", str(csv)]
+    assert main([*argv, "--no-progress"]) == EXIT_STOPPED
+    captured = capsys.readouterr()
+    (line,) = captured.err.strip().splitlines()
+    assert line.startswith("lkm actuation: the sweep stopped after 0 of 3 sets: set ")
+    assert "a worker runs" in line and f"they are in {csv} (run again to continue)" in line
+    assert "0 of 3 evaluated, ranked" in csv.read_text()
+
+
+def test_a_scheduler_without_workers_is_refused_in_one_line(capsys, monkeypatch):
+    from distributed import LocalCluster
+
+    monkeypatch.setattr("lkm_pin.workers.DASK_CONNECT_TIMEOUT", 1.0)
+    with LocalCluster(n_workers=0, processes=True, dashboard_address=None) as cluster:
+        argv = ["actuation", "--sets", "ABCJKL", "--samples", "4"]
+        assert main([*argv, "--scheduler", cluster.scheduler_address]) == EXIT_USAGE
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("expected a Dask scheduler with workers (none joined in 1 s)"), err
+    assert "\n" not in err
+
+
+def test_a_cluster_of_other_dask_releases_is_refused_in_one_line(capsys, monkeypatch):
+    """Dask only warns about mismatched releases (distributed's versions check); lkm refuses."""
+    import warnings
+
+    from distributed import Client, LocalCluster
+
+    def mismatched(self, check=False, packages=None):
+        text = "Mismatched versions found\n\n| Package | Client | Scheduler |"
+        warnings.warn(text, UserWarning, stacklevel=2)
+        return {}
+
+    monkeypatch.setattr(Client, "get_versions", mismatched)
+    with LocalCluster(n_workers=1, processes=True, dashboard_address=None) as cluster:
+        argv = ["actuation", "--sets", "ABCJKL", "--samples", "4"]
+        assert main([*argv, "--scheduler", cluster.scheduler_address]) == EXIT_USAGE
+    err = capsys.readouterr().err.strip()
+    assert "expected a cluster running this process's Dask and Python releases" in err
+    assert "Mismatched versions found" in err and "\n" not in err

@@ -62,6 +62,7 @@ import math
 import os
 import threading
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import Executor, Future, as_completed
 from dataclasses import dataclass, field, replace
@@ -541,15 +542,31 @@ class _Journal:
         if written != len(data):
             raise InputError("output", str(self.target), "a file with room for the ranking")
 
-    def finish(self, ranking: Ranking) -> None:
+    def close(self) -> None:
+        """Close the file (the rows appended stay: a valid ranking file, in finishing order)."""
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
+
+    def finish(self, ranking: Ranking) -> None:
+        """Rewrite the file whole and ranked; if that fails, keep it as it is, with a warning.
+
+        The rows appended are already in the file, which is a valid ranking file
+        as it stands: failing to rank it (a directory that became read-only, a
+        full disk) must not turn a finished sweep into an error.
+        """
+        self.close()
         status = f"{len(ranking.rows)} of {ranking.selected} evaluated, ranked" + (
             "" if ranking.complete else " (a rerun with the same arguments continues)"
         )
         body = "".join(_line(r, True) for r in ranking.rows)
-        write_text(self.target, _header(self.key, status) + body, "output")
+        try:
+            write_text(self.target, _header(self.key, status) + body, "output")
+        except InputError as exc:
+            warnings.warn(
+                f"{self.target} keeps its rows in the order they finished, not ranked: {exc}",
+                stacklevel=3,
+            )
 
 
 def read_rows(path: Path, key: dict[str, object], option: str = "output") -> list[ActuationRow]:
@@ -657,6 +674,30 @@ def sweep(
         )
 
     journal = None if target is None else _Journal(target, key, list(done.values()))
+    try:
+        return _run(
+            loop, wanted, done, samples, half, seed, executor, journal, progress, result, target
+        )
+    finally:
+        if journal is not None:
+            journal.close()
+
+
+def _run(
+    loop: LoopModel,
+    wanted: dict[str, tuple[int, ...]],
+    done: dict[str, ActuationRow],
+    samples: int,
+    half: float,
+    seed: int,
+    executor: Executor | None,
+    journal: _Journal | None,
+    progress: Callable[[int, int], None] | None,
+    result: Callable[[], Ranking],
+    target: Path | None,
+) -> Ranking:
+    """The sweep's loop: evaluate the sets not done, record each row as it comes."""
+    total = len(wanted)
 
     def record(row: ActuationRow) -> None:
         if journal is not None:
@@ -664,6 +705,13 @@ def sweep(
         done[row.active] = row
         if progress:
             progress(len(done), total)
+
+    def keep_finished() -> None:
+        """Record the rows of tasks that finished but were not taken yet."""
+        for future, label in futures.items():
+            if label not in done and future.done() and not future.cancelled():
+                with contextlib.suppress(Exception):
+                    record(_checked(*future.result(timeout=0)))
 
     if progress:
         progress(len(done), total)
@@ -675,7 +723,7 @@ def sweep(
             for label, s in pending:
                 try:
                     row = evaluate(loop, s, samples, half, seed)
-                except LKMError as exc:
+                except Exception as exc:  # kept as a failure of this set, the rows done kept
                     failure = (label, exc)
                     break
                 record(row)
@@ -693,27 +741,27 @@ def sweep(
             if failure is not None:
                 for future in futures:
                     future.cancel()
-                for future, label in futures.items():  # rows that finished meanwhile are kept
-                    if label not in done and future.done() and not future.cancelled():
-                        with contextlib.suppress(Exception):
-                            record(_checked(*future.result(timeout=0)))
+                keep_finished()
     except KeyboardInterrupt:
         for future in futures:
             future.cancel()
+        keep_finished()
+        _end_line(progress)
         partial = result()
         if journal is not None:
             journal.finish(partial)
-        _end_line(progress)
         raise Interrupted("sets", len(done), total, partial) from None
     except BaseException:
         for future in futures:
             future.cancel()
+        _end_line(progress)
         raise
+    if failure is not None:
+        _end_line(progress)
     ranking = result()
     if journal is not None:
         journal.finish(ranking)
     if failure is not None:
-        _end_line(progress)
         label, cause = failure
         words = " ".join(str(cause).split()) or "no message"
         kind = "" if isinstance(cause, LKMError) else f"{type(cause).__name__}: "

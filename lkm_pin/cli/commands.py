@@ -36,9 +36,11 @@ import argparse
 import contextlib
 import io
 import json
+import logging
 import math
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
@@ -801,9 +803,12 @@ def cmd_actuation(args: argparse.Namespace) -> int:
             if args.workers is not None
             else f"on the Dask cluster at {args.scheduler}"
         )
+    for logger in ("distributed", "tornado", "asyncio"):  # errors here are one line of its own
+        logging.getLogger(logger).setLevel(logging.CRITICAL)
     interrupted: Interrupted | None = None
     stopped: SweepError | None = None
-    with executor as pool:
+    with executor as pool, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         try:
             ranking = actuation.rank(
                 robot,
@@ -822,6 +827,8 @@ def cmd_actuation(args: argparse.Namespace) -> int:
         except SweepError as exc:  # a worker died, the cluster went away: the rows done are kept
             stopped = exc
             ranking = cast("actuation.Ranking", exc.partial)
+    for warning in caught:
+        print(f"lkm actuation: warning: {' '.join(str(warning.message).split())}", file=sys.stderr)
     name = robot.knot.name or "lattice knot"
     how = (
         "the sets given"
