@@ -44,7 +44,7 @@ class ProgressBar:
             if count > 0 and elapsed > 0:
                 rate = count / elapsed
                 text += f", {rate:.3g} {self.unit}/s, {_duration((total - done) / rate)} left"
-            else:
+            elif done < total:
                 text += f", {self.unit}/s not known yet"
             text += "  "  # covers the end of a longer line before
         end = "\n" if done == total else ""
