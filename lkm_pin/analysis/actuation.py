@@ -818,7 +818,7 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         from matplotlib.colors import LogNorm
-        from matplotlib.ticker import FormatStrFormatter, NullFormatter
+        from matplotlib.ticker import FormatStrFormatter, FuncFormatter
     except ImportError as exc:
         raise LKMError("the ranking plot needs matplotlib: pip install lkm-pin[workspace]") from exc
     rows = [r for r in ranking.rows if math.isfinite(r.dexterity)]
@@ -889,7 +889,9 @@ def plot(ranking: Ranking, output: str | Path, mark: str | None = None, best: in
             )
     ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
     ax.xaxis.set_minor_formatter(
-        FormatStrFormatter("%g") if x.max() / x.min() < 30 else NullFormatter()
+        FormatStrFormatter("%g")
+        if x.max() / x.min() < 30
+        else FuncFormatter(lambda v, _: f"{v:g}" if f"{v:.0e}"[0] in "25" else "")
     )
     ax.set_xlabel(
         "dexterity: condition number of active rates -> end-effector twist at home "
