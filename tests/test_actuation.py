@@ -25,6 +25,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from test_interrupts import _wait_for
 
 import lkm_pin
 from lkm_pin.analysis.actuation import MAX_CANDIDATES, read_rows, select_sets
@@ -342,15 +343,6 @@ def test_an_interrupt_cancels_the_sets_queued_on_dask(robot, sets):
         assert not any(client.processing().values())
     ran = [t for t in stream.data if "_evaluate_remote" in t["key"]]
     assert 1 <= len(ran) <= 2 < len(sets), [t["key"] for t in ran]
-
-
-def _wait_for(condition, timeout: float) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        time.sleep(0.05)
-    return condition()
 
 
 def test_a_worker_of_other_releases_is_refused(robot, sets, monkeypatch):

@@ -60,7 +60,6 @@ import itertools
 import json
 import math
 import os
-import threading
 import time
 import warnings
 from collections.abc import Callable, Iterable, Sequence
@@ -87,7 +86,7 @@ from .velocity import (
     compute_loop_jacobian,
     normalise_lengths,
 )
-from .workspace import REASONS
+from .workspace import REASONS, worker_loop
 from .workspace import sample as sample_workspace
 
 #: Largest number of candidate sets, C(n, n - 6), a sweep takes without ``sets`` or
@@ -316,23 +315,11 @@ def evaluate(
     )
 
 
-# One loop model per worker thread and URDF text.
-_LOCAL = threading.local()
-
-
-def _loop_from(urdf: str) -> LoopModel:
-    cached = getattr(_LOCAL, "loop", None)
-    if cached is None or cached[0] != urdf:
-        cached = (urdf, LoopModel.from_urdf(urdf)[0])
-        _LOCAL.loop = cached
-    return cached[1]
-
-
 def _evaluate_remote(
     urdf: str, active: tuple[int, ...], samples: int, half: float, seed: int
 ) -> tuple[ActuationRow, dict[str, str]]:
     """In a worker: :func:`evaluate` on a loop model of its own, built from text; its versions."""
-    return evaluate(_loop_from(urdf), active, samples, half, seed), dict(VERSIONS)
+    return evaluate(worker_loop(urdf)[0], active, samples, half, seed), dict(VERSIONS)
 
 
 # ---------------------------------------------------------------------- the sets

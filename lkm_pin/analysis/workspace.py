@@ -138,7 +138,12 @@ class WorkspaceResult:
 _LOCAL = threading.local()
 
 
-def _loop_from(urdf: str) -> tuple[LoopModel, Actuation]:
+def worker_loop(urdf: str) -> tuple[LoopModel, Actuation]:
+    """In a worker: the loop model and actuation of a URDF text, built once per thread.
+
+    Pools and clusters share nothing with their owner but text; a worker
+    keeps the last model it built, so the tasks of one analysis parse it once.
+    """
     cached = getattr(_LOCAL, "loop", None)
     if cached is None or cached[0] != urdf:
         loop, active = LoopModel.from_urdf(urdf)
@@ -152,7 +157,7 @@ def _work(
     urdf: str, samples: NDArray[np.float64], check_interference: bool
 ) -> list[tuple[StopReason | None, NDArray[np.float64] | None]]:
     """In a worker: track home -> each sample, on a loop model of the worker's own."""
-    loop, actuation = _loop_from(urdf)
+    loop, actuation = worker_loop(urdf)
     return _track_samples(loop, actuation, samples, check_interference, [])
 
 
