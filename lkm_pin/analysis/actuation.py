@@ -81,7 +81,9 @@ from .singularity import compute_singularity
 from .velocity import (
     MAX_ACTIVE_SET_CANDIDATES,
     SINGULAR_TOLERANCE,
+    _rank,
     _regular,
+    admissible_sets_of_jacobian,
     compute_end_effector_twists,
     compute_loop_jacobian,
     normalise_lengths,
@@ -334,8 +336,7 @@ def _admissible(loop: LoopModel, sets: Sequence[tuple[int, ...]]) -> NDArray[np.
     """Which active sets have an invertible J_p at home."""
     if not sets:
         return np.zeros(0, dtype=bool)
-    default = Actuation(loop.labels, sets[0])
-    scaled = normalise_lengths(compute_loop_jacobian(loop, default, None), loop.scale)
+    scaled = normalise_lengths(_home_jacobian(loop), loop.scale)
     passive = np.array([[i for i in range(loop.n) if i not in s] for s in sets])
     return _regular(scaled[:, passive].transpose(1, 0, 2))
 
@@ -387,7 +388,7 @@ def select_sets(
             raise InputError(
                 "draw", draw, f"at most {max_candidates} candidate sets (the bound of a sweep)"
             )
-    rank = _home_rank(loop)
+    rank = _rank(normalise_lengths(_home_jacobian(loop), loop.scale))
     if rank < LOOP_CONSTRAINTS:
         raise InputError(
             "robot",
@@ -410,16 +411,14 @@ def select_sets(
             f"a knot with at most {max_candidates} candidate active sets (it has C({n}, 6) = "
             f"{count}); narrow the sweep with sets= or draw= (--sets, --draw)",
         )
-    every = list(itertools.combinations(range(n), n - LOOP_CONSTRAINTS))
-    return [s for s, ok in zip(every, _admissible(loop, every), strict=True) if ok]
+    names = admissible_sets_of_jacobian(loop, _home_jacobian(loop))  # lexicographic order
+    return [parse_active(loop.labels, name) for name in names]
 
 
-def _home_rank(loop: LoopModel) -> int:
-    """Rank of the length-normalised loop Jacobian at home."""
+def _home_jacobian(loop: LoopModel) -> NDArray[np.float64]:
+    """The loop Jacobian at home (it does not depend on the actuation)."""
     default = Actuation(loop.labels, tuple(range(loop.n - LOOP_CONSTRAINTS)))
-    scaled = normalise_lengths(compute_loop_jacobian(loop, default, None), loop.scale)
-    sigma = np.linalg.svd(scaled, compute_uv=False)
-    return int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    return compute_loop_jacobian(loop, default, None)
 
 
 def _drawn(
