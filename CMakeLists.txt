@@ -1,6 +1,16 @@
-# The closure engine, lkm_pin/engine/_engine.cpp: a boost.python extension on
-# Pinocchio's C++ library, found with find_package(pinocchio) in the `pin`
-# wheel's cmeel prefix (the first one on the build interpreter's sys.path).
+# The closure engine, laid out as Pinocchio lays out its algorithms:
+#
+#   lkm_pin/engine/include/lkm/*.hpp   the algorithms' declarations (plain C++ on
+#                                      Eigen, Pinocchio and coal; no Python)
+#   lkm_pin/engine/src/*.cpp           their code: the static library lkm_engine
+#   lkm_pin/engine/bindings/*.cpp      the Python face: the module _engine
+#                                      (boost.python through eigenpy)
+#   lkm_pin/engine/check/*.cpp         lkm-engine-check, a program on the
+#                                      library alone (a ctest test; the test
+#                                      suite runs it too)
+#
+# Pinocchio, coal, eigenpy and Boost come from the `pin` wheel's cmeel prefix
+# (the first one on the build interpreter's sys.path), found with find_package.
 cmake_minimum_required(VERSION 3.18)
 project(lkm_pin_engine LANGUAGES CXX)
 
@@ -25,12 +35,53 @@ list(PREPEND CMAKE_PREFIX_PATH "${LKM_CMEEL_PREFIX}")
 find_package(pinocchio REQUIRED)
 find_package(eigenpy REQUIRED)
 
-Python3_add_library(_engine MODULE WITH_SOABI lkm_pin/engine/_engine.cpp)
-target_link_libraries(_engine PRIVATE pinocchio::pinocchio_collision eigenpy::eigenpy)
-target_compile_options(_engine PRIVATE -O3 -g0)
+set(LKM_ENGINE_DIR ${CMAKE_CURRENT_SOURCE_DIR}/lkm_pin/engine)
+set(LKM_FLAGS -O3 -g0)
+
+# The algorithms: one static library, several translation units built in parallel.
+add_library(lkm_engine STATIC
+  ${LKM_ENGINE_DIR}/src/lean_data.cpp
+  ${LKM_ENGINE_DIR}/src/capsules.cpp
+  ${LKM_ENGINE_DIR}/src/engine.cpp
+  ${LKM_ENGINE_DIR}/src/engine_modes.cpp
+  ${LKM_ENGINE_DIR}/src/modes.cpp
+  ${LKM_ENGINE_DIR}/src/tracker.cpp
+  ${LKM_ENGINE_DIR}/src/branch.cpp
+  ${LKM_ENGINE_DIR}/src/dynamics.cpp)
+target_include_directories(lkm_engine PUBLIC ${LKM_ENGINE_DIR}/include)
+target_link_libraries(lkm_engine PUBLIC pinocchio::pinocchio_collision)
+target_compile_options(lkm_engine PRIVATE ${LKM_FLAGS})
+set_target_properties(lkm_engine PROPERTIES POSITION_INDEPENDENT_CODE ON
+                                            CXX_VISIBILITY_PRESET hidden)
+
+# The Python face.
+Python3_add_library(_engine MODULE WITH_SOABI
+  ${LKM_ENGINE_DIR}/bindings/module.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-settings.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-results.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-model.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-engine.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-tracker.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-branch.cpp
+  ${LKM_ENGINE_DIR}/bindings/expose-dynamics.cpp)
+target_link_libraries(_engine PRIVATE lkm_engine eigenpy::eigenpy)
+target_compile_options(_engine PRIVATE ${LKM_FLAGS})
 set_target_properties(_engine PROPERTIES CXX_VISIBILITY_PRESET hidden)
+
+# The algorithms without Python: a program that solves one closure and one set
+# of assembly modes of the trefoil from its URDF.
+add_executable(lkm-engine-check ${LKM_ENGINE_DIR}/check/engine_check.cpp)
+target_link_libraries(lkm-engine-check PRIVATE lkm_engine pinocchio::pinocchio_parsers)
+target_compile_options(lkm-engine-check PRIVATE ${LKM_FLAGS})
+enable_testing()
+add_test(NAME engine-check
+         COMMAND lkm-engine-check ${CMAKE_CURRENT_SOURCE_DIR}/urdf/trefoil_lkm.urdf)
+
 # At run time the libraries are those of the same wheels in site-packages:
 # <site-packages>/lkm_pin/engine/_engine.so -> <site-packages>/cmeel.prefix/lib.
-set_target_properties(_engine PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib"
-                                         BUILD_WITH_INSTALL_RPATH OFF)
+foreach(target _engine lkm-engine-check)
+  set_target_properties(${target} PROPERTIES INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib"
+                                             BUILD_WITH_INSTALL_RPATH OFF)
+endforeach()
 install(TARGETS _engine LIBRARY DESTINATION lkm_pin/engine)
+install(TARGETS lkm-engine-check RUNTIME DESTINATION lkm_pin/engine)

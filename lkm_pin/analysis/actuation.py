@@ -80,12 +80,12 @@ from .kinematics import compute_end_effector_placement
 from .singularity import compute_singularity
 from .velocity import (
     MAX_ACTIVE_SET_CANDIDATES,
-    SINGULAR_TOLERANCE,
     _rank,
     _regular,
     admissible_sets_of_jacobian,
     compute_end_effector_twists,
     compute_loop_jacobian,
+    count_nonzero_singular_values,
     normalise_lengths,
 )
 from .workspace import REASONS, worker_loop
@@ -287,7 +287,7 @@ def condition_on_image(matrix: NDArray[np.float64]) -> tuple[float, int]:
     sigma = np.linalg.svd(matrix, compute_uv=False)
     if sigma[0] == 0.0:
         return math.inf, 0
-    rank = int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    rank = int(count_nonzero_singular_values(sigma))
     return float(sigma[0] / sigma[rank - 1]), rank
 
 

@@ -36,7 +36,7 @@ closed configurations. J_p must be invertible (the active set regular at q).
 
 **Simulation** integrates the equations above for all n joints, (q, qdot),
 with the classical fourth-order Runge-Kutta method at a fixed step, in the
-compiled engine (``dynamics.hpp``): the accelerations are Pinocchio's
+compiled engine (``include/lkm/dynamics.hpp``): the accelerations are Pinocchio's
 ``constraintDynamics`` (the KKT system of the equations, with
 :math:`J_c \ddot q = -\dot J_c \dot q`, proximal settings 1e-12) under the
 active torques. A torque law is sampled once per step, at the closed state
@@ -92,6 +92,7 @@ from ..inputs import (
 from ..model import Actuation, LoopModel
 from ..model.mass import STANDARD_GRAVITY, link_inertias
 from ..model.mass import check_gravity as mass_check_gravity
+from ..model.units import scale_model, scale_placement
 from .velocity import compute_joint_rates, normalise_lengths
 
 #: Gravity unless given [m/s^2], in the fixed frame.
@@ -177,26 +178,16 @@ class DynamicsModel:
 
     def __init__(self, loop: LoopModel, gravity: NDArray[np.float64]) -> None:
         u = loop.length_unit
-        model = pin.Model(loop.model)
-        for j in range(1, model.njoints):
-            placement = model.jointPlacements[j]
-            model.jointPlacements[j] = pin.SE3(placement.rotation, placement.translation * u)
-        for j in range(model.njoints):
-            inertia = model.inertias[j]
-            model.inertias[j] = pin.Inertia(
-                inertia.mass, inertia.lever * u, inertia.inertia * u * u
-            )
-        for frame in model.frames:
-            frame.placement = pin.SE3(frame.placement.rotation, frame.placement.translation * u)
+        model = scale_model(loop.model, u)
         model.gravity = pin.Motion(np.concatenate((gravity, np.zeros(3))))
         weld = loop.weld
         self.constraint = pin.RigidConstraintModel(
             pin.ContactType.CONTACT_6D,
             model,
             weld.joint1_id,
-            pin.SE3(weld.joint1_placement.rotation, weld.joint1_placement.translation * u),
+            scale_placement(weld.joint1_placement, u),
             weld.joint2_id,
-            pin.SE3(weld.joint2_placement.rotation, weld.joint2_placement.translation * u),
+            scale_placement(weld.joint2_placement, u),
             pin.ReferenceFrame.LOCAL,
         )
         self.loop = loop

@@ -4,7 +4,7 @@ With the active angles fixed, the six passive joints form a 6R chain whose
 end pose the actives fix; its inverse kinematics has at most 16 complex
 solutions, and the real ones are the assembly modes. :func:`assembly_modes`
 finds them all by an elimination, not a search (the engine's
-``assembly_modes``, see ``lkm_pin/engine/modes.hpp``):
+``assembly_modes``, see ``lkm_pin/engine/include/lkm/modes.hpp``):
 
 1. Each passive joint gets a frame from its home screw, and the active
    joints between consecutive passive joints become fixed motions, so the

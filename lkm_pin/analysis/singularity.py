@@ -15,7 +15,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..model import Actuation, LoopModel
-from .velocity import SINGULAR_TOLERANCE, compute_loop_jacobian, normalise_lengths
+from .velocity import (
+    compute_loop_jacobian,
+    count_nonzero_singular_values,
+    is_regular,
+    normalise_lengths,
+)
 
 
 @dataclass(frozen=True)
@@ -41,14 +46,12 @@ class SingularityReport:
     @property
     def jp_singular(self) -> bool:
         """Whether J_p is singular (sigma_min / sigma_max <= SINGULAR_TOLERANCE)."""
-        s = self.jp_singular_values
-        return bool(s[-1] <= SINGULAR_TOLERANCE * s[0])
+        return not bool(is_regular(self.jp_singular_values))
 
     @property
     def loop_rank(self) -> int:
         """Rank of the loop Jacobian (6 unless the whole chain is singular)."""
-        s = self.loop_singular_values
-        return int(np.sum(s > SINGULAR_TOLERANCE * s[0]))
+        return int(count_nonzero_singular_values(self.loop_singular_values))
 
 
 def compute_singularity(

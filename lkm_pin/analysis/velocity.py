@@ -312,16 +312,31 @@ def compute_end_effector_twists(
     return _velocity(loop, actuation, active_rates, q, twist=True)
 
 
+def count_nonzero_singular_values(sigma: ArrayLike) -> NDArray[np.intp]:
+    """The package's rank rule: how many singular values exceed SINGULAR_TOLERANCE x the largest.
+
+    ``sigma`` holds singular values in descending order along its last axis
+    (as ``np.linalg.svd`` returns them); one count per row of a stack. A
+    matrix of zeros has rank 0.
+    """
+    s = np.asarray(sigma, dtype=float)
+    return np.sum((s > SINGULAR_TOLERANCE * s[..., :1]) & (s > 0.0), axis=-1)
+
+
+def is_regular(sigma: ArrayLike) -> NDArray[np.bool_]:
+    """Whether descending singular values (last axis) have full rank under the rank rule."""
+    s = np.asarray(sigma, dtype=float)
+    return np.asarray(count_nonzero_singular_values(s) == s.shape[-1])
+
+
 def _rank(scaled: NDArray[np.float64]) -> int:
-    """Rank of a length-normalised Jacobian (singular values above SINGULAR_TOLERANCE x largest)."""
-    sigma = np.linalg.svd(scaled, compute_uv=False)
-    return int(np.sum(sigma > SINGULAR_TOLERANCE * sigma[0]))
+    """Rank of a length-normalised Jacobian under the rank rule."""
+    return int(count_nonzero_singular_values(np.linalg.svd(scaled, compute_uv=False)))
 
 
 def _regular(blocks: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Which of a (k, 6, 6) stack of normalised J_p are invertible (sigma_min / sigma_max)."""
-    sigma = np.linalg.svd(blocks, compute_uv=False)
-    return np.asarray(sigma[:, -1] > SINGULAR_TOLERANCE * sigma[:, 0])
+    """Which of a (k, 6, 6) stack of normalised J_p are invertible under the rank rule."""
+    return is_regular(np.linalg.svd(blocks, compute_uv=False))
 
 
 def compute_mobility(loop: LoopModel, actuation: Actuation, q: ArrayLike | None = None) -> Mobility:
@@ -512,11 +527,9 @@ def default_active_set(loop: LoopModel) -> tuple[int, ...]:
     nearest = nearest_joints(loop.n, loop.fixed_link)
     jacobian = compute_loop_jacobian(loop, Actuation(loop.labels, nearest), None)
     passive = [i for i in range(loop.n) if i not in nearest]
-    sigma = np.linalg.svd(normalise_lengths(jacobian[:, passive], loop.scale), compute_uv=False)
-    if sigma[-1] > SINGULAR_TOLERANCE * sigma[0]:
+    if _regular(normalise_lengths(jacobian[:, passive], loop.scale)[None]).all():
         return nearest
-    loop_sigma = np.linalg.svd(normalise_lengths(jacobian, loop.scale), compute_uv=False)
-    if loop_sigma[-1] <= SINGULAR_TOLERANCE * loop_sigma[0]:
+    if _rank(normalise_lengths(jacobian, loop.scale)) < LOOP_CONSTRAINTS:
         return nearest  # rank J < 6 at home: no choice of actives has an invertible J_p
     first = admissible_sets_of_jacobian(loop, jacobian, limit=1)
     if not first:

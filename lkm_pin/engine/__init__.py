@@ -1,26 +1,35 @@
 """The closure engine: the compiled extension ``lkm_pin.engine._engine`` and its cache.
 
-The loop-closure solve, the path tracker, the velocity analysis and the link
-clearance live once, in C++ (``_engine.cpp``) on Pinocchio's own headers and
-libraries from the ``pin`` wheel, bound with boost.python and eigenpy as
-Pinocchio's own bindings are. An :class:`Engine` takes the ``pin.Model``,
+The loop-closure solve, the path tracker, the velocity analysis, the assembly
+modes, the dynamics and the link clearance live once, in C++ on Pinocchio's
+own headers and libraries from the ``pin`` wheel: the algorithms in
+``include/lkm/*.hpp`` and ``src/*.cpp`` (plain C++, no Python; the program
+``lkm-engine-check`` runs them alone), their Python face in
+``bindings/expose-*.cpp``, bound with boost.python and eigenpy as Pinocchio's
+own bindings are. An :class:`Engine` takes the ``pin.Model``,
 ``pin.FrameAnchorConstraintModel`` and ``pin.GeometryModel`` of a
 :class:`~lkm_pin.model.LoopModel` (copied once, nothing rebuilt by hand) and
 an :class:`~lkm_pin.model.Actuation`.
 
 * :class:`Settings`: every constant of the solve and the tracker, by name
-  (defaults in ``_engine.cpp`` only; ``Settings()`` reads them).
+  (defaults in ``include/lkm/settings.hpp`` only; ``Settings()`` reads them).
 * :class:`SolveStatus`, :class:`EngineStop`, :class:`StopCause`,
   :class:`BranchPath` and :class:`VelocityStatus`: enums of the outcomes;
   :class:`SolveResult`, :class:`TrackResult`, :class:`BranchResult`,
   :class:`VelocityResult` and :class:`BatchResult` the typed results.
 * :class:`Dynamics`: the loop's SI model and weld constraint for the
   engine's ``simulate`` (RK4 chunks), ``inverse_rows`` and ``accelerations``
-  (``dynamics.hpp``; :mod:`lkm_pin.analysis.dynamics` derives and drives them).
+  (``include/lkm/dynamics.hpp``; :mod:`lkm_pin.analysis.dynamics` derives and
+  drives them).
+* :func:`neutral_kinematics` and :func:`neutral_clearance`: the joint
+  placements and the capsules' clearance of a Pinocchio model at its neutral
+  configuration, without a ``pin.Data``; the model layer checks each loop
+  model it builds with them.
 * Thread safety: an engine owns one Pinocchio data; a mutex serialises its
   calls, which release the GIL.
 
-:func:`engine_for` keeps one engine per loop model and actuation.
+:func:`engine_for` keeps one engine per loop model and actuation. This package
+imports Pinocchio alone, so that the model layer below the analyses can call it.
 """
 
 from __future__ import annotations
@@ -28,10 +37,12 @@ from __future__ import annotations
 import threading
 import weakref
 from collections import OrderedDict
+from typing import TYPE_CHECKING
 
 import pinocchio  # loads Pinocchio's libraries and Python converters before the extension
 
-from ..model import CLOSURE_TOLERANCE, Actuation, LoopModel
+if TYPE_CHECKING:
+    from ..model import Actuation, LoopModel
 
 try:
     from ._engine import PINOCCHIO_VERSION as BUILT_AGAINST
@@ -56,6 +67,8 @@ try:
         TrackResult,
         VelocityResult,
         VelocityStatus,
+        neutral_clearance,
+        neutral_kinematics,
     )
     from ._engine import StopReason as EngineStop
     from ._engine import tracker as new_tracker
@@ -71,11 +84,11 @@ if BUILT_AGAINST != pinocchio.__version__:  # pragma: no cover - a stale build
         f"Pinocchio {pinocchio.__version__} is installed; reinstall lkm-pin (pip install -e .)"
     )
 
-#: The defaults, read from the engine; the closure tolerance is the model's.
-#: Read them, do not change them (the analyses read some at import): for other
-#: constants, build an engine of your own with ``build_engine(loop, actuation, settings)``.
+#: The defaults, read from the engine (``lkm_pin.model.CLOSURE_TOLERANCE`` is
+#: its ``closure_tolerance``). Read them, do not change them (the analyses read
+#: some at import): for other constants, build an engine of your own with
+#: ``build_engine(loop, actuation, settings)``.
 DEFAULT_SETTINGS = Settings()
-DEFAULT_SETTINGS.closure_tolerance = CLOSURE_TOLERANCE
 
 #: Engines kept per loop model (the most recently used active sets); each holds
 #: its own copy of the Pinocchio model, data and capsules (about 0.3 MB for the
@@ -157,5 +170,7 @@ __all__ = [
     "VelocityStatus",
     "build_engine",
     "engine_for",
+    "neutral_clearance",
+    "neutral_kinematics",
     "new_tracker",
 ]

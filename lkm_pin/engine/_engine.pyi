@@ -1,4 +1,4 @@
-"""Type stubs of the compiled engine (lkm_pin/engine/_engine.cpp)."""
+"""Type stubs of the compiled engine (lkm_pin/engine/bindings/*.cpp)."""
 
 from typing import Any
 
@@ -297,3 +297,14 @@ class InverseRows:
     torques: NDArray[np.float64]
     force: NDArray[np.float64]
     moment: NDArray[np.float64]
+
+def neutral_kinematics(
+    model: pin.Model,
+) -> tuple[list[pin.SE3], NDArray[np.float64]]: ...
+def neutral_clearance(
+    model: pin.Model,
+    geometry: pin.GeometryModel,
+    capsule_links: list[int],
+    length_scale: float,
+    tie_tolerance: float,
+) -> Clearance: ...

@@ -36,6 +36,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from ..engine import DEFAULT_SETTINGS, neutral_clearance, neutral_kinematics
 from ..errors import InputError, InterferenceError, KnotGeometryError, URDFError
 from ..inputs import check_bounds, check_positive
 from ..knots import GEOMETRY_TOLERANCE, LatticeKnot
@@ -55,8 +56,9 @@ from .urdf import (
 #: Largest deviation of a URDF joint axis from its sticks' normal accepted on loading.
 AXIS_TOLERANCE = 1e-9
 
-#: A configuration is closed when |angular error| + |linear error| / L <= this.
-CLOSURE_TOLERANCE = 1e-8
+#: A configuration is closed when |angular error| + |linear error| / L <= this
+#: (the engine's ``closure_tolerance``).
+CLOSURE_TOLERANCE: float = DEFAULT_SETTINGS.closure_tolerance
 
 
 _Array = TypeVar("_Array", bound=np.ndarray)
@@ -330,13 +332,14 @@ class LoopModel:
     def _check_home(self) -> None:
         """Home closes the weld and no two non-adjacent capsules touch there.
 
-        A one-off check with Pinocchio's and coal's Python calls on the home
-        placements (:func:`_home_kinematics`; the analyses use the engine): the
+        A one-off check on the home placements, from the engine's
+        :func:`~lkm_pin.engine.neutral_kinematics` and
+        :func:`~lkm_pin.engine.neutral_clearance` (no ``pin.Data`` is made): the
         weld's error is the log6 of its frames' relative placement, as
-        ``FrameAnchorConstraintModel.calc`` defines it, and the capsule
-        distances are culled as :func:`_closest_capsules` says.
+        ``FrameAnchorConstraintModel.calc`` defines it; the clearance and its
+        pair are those the engine's tracker and modes use.
         """
-        placements, _ = _home_kinematics(self.model)
+        placements, _ = neutral_kinematics(self.model)
         weld = self.weld
         frame1 = placements[weld.joint1_id] * weld.joint1_placement
         frame2 = placements[weld.joint2_id] * weld.joint2_placement
@@ -347,98 +350,21 @@ class LoopModel:
                 f"the closure weld does not close at home (normalised error {error:.3g} > "
                 f"{CLOSURE_TOLERANCE:g}): its two frames are not the same placement"
             )
-        distance, pair = _closest_capsules(self, placements)
-        if distance <= 0.0:
-            names = tuple(self.knot.link_name(k) for k in pair)
+        clearance = neutral_clearance(
+            self.model,
+            self.geometry,
+            list(self.capsule_links),
+            self.scale,
+            DEFAULT_SETTINGS.tie_tolerance,
+        )
+        if clearance.distance <= 0.0:
+            names = tuple(self.knot.link_name(k) for k in (clearance.link1, clearance.link2))
             raise InterferenceError(
                 (names[0], names[1]),
-                distance,
+                clearance.distance,
                 self.link_radius,
-                self.link_radius + 0.5 * distance,
+                self.link_radius + 0.5 * clearance.distance,
             )
-
-
-#: Culling keeps every pair whose box distance is within this (times the
-#: longest stick) of the bound: far more than the rounding of boxes and
-#: distances, far less than any distance that matters.
-_CULLING_MARGIN = 1e-9
-
-
-def _home_kinematics(model: pin.Model) -> tuple[list[pin.SE3], list[NDArray[np.float64]]]:
-    """Each joint's placement oMi and motion subspace at Pinocchio's neutral configuration.
-
-    What ``forwardKinematics`` leaves in ``data.oMi`` and ``data.joints[j].S``,
-    without a ``pin.Data``: Pinocchio's data of a model hold four nv x nv x nv
-    tensors of second-order dynamics derivatives (2 GB for 400 joints), which
-    a one-off look at home does not need. Each joint's model gives its own
-    placement and subspace (``JointModel.calc``), composed down the tree as
-    ``oMi[j] = oMi[parent] * jointPlacements[j] * M_j``.
-    """
-    q = pin.neutral(model)
-    placements = [pin.SE3.Identity()]
-    subspaces = [np.zeros((6, 0))]
-    for j in range(1, model.njoints):
-        joint = model.joints[j]
-        joint_data = joint.createData()
-        joint.calc(joint_data, q)
-        placements.append(placements[model.parents[j]] * model.jointPlacements[j] * joint_data.M)
-        subspaces.append(np.asarray(joint_data.S).reshape(6, -1))
-    return placements, subspaces
-
-
-def _closest_capsules(
-    loop: LoopModel, placements: Sequence[pin.SE3]
-) -> tuple[float, tuple[int, int]]:
-    """The smallest distance between non-adjacent capsules, and the pair that has it.
-
-    At the joint placements ``placements`` (oMi, Pinocchio's joint order).
-    Distances within ``GEOMETRY_TOLERANCE`` times the longest stick of the
-    smallest are a tie, decided by the pair order (``pair_links``), so that the
-    pair named does not depend on the last bit of a distance. coal computes the
-    distances, pair by pair; the pairs are culled with the capsules'
-    axis-aligned boxes (a capsule lies within its box, so two capsules are at
-    least as far apart as their boxes, and only capsules whose boxes overlap
-    can overlap): a pair's distance is computed only if its box distance is
-    within the tie of the smallest distance found so far, which starts as the
-    distance of the pair across the shortest link. Nothing is kept per pair.
-    """
-    n = loop.n
-    shapes: list[coal.Capsule] = [None] * n  # type: ignore[list-item]
-    capsules: list[pin.SE3] = [None] * n  # type: ignore[list-item]
-    for obj, link in zip(loop.geometry.geometryObjects, loop.capsule_links, strict=True):
-        shapes[link] = obj.geometry
-        capsules[link] = placements[obj.parentJoint] * obj.placement  # as updateGeometryPlacements
-    transforms = [coal.Transform3s(m.rotation, m.translation) for m in capsules]
-    centres = np.array([m.translation for m in capsules])
-    extents = np.abs(np.array([m.rotation[:, 2] for m in capsules])) * np.array(
-        [[s.halfLength] for s in shapes]
-    ) + np.array([[s.radius] for s in shapes])
-    low, high = centres - extents, centres + extents
-    request = coal.DistanceRequest()
-
-    def distance(i: int, j: int) -> float:
-        return float(
-            coal.distance(
-                shapes[i], transforms[i], shapes[j], transforms[j], request, coal.DistanceResult()
-            )
-        )
-
-    shortest = min(range(n), key=lambda k: shapes[k].halfLength)
-    seed = tuple(sorted(((shortest - 1) % n, (shortest + 1) % n)))
-    found = {seed: distance(*seed)}
-    best = found[seed]
-    tie = GEOMETRY_TOLERANCE * loop.scale
-    bound = tie + _CULLING_MARGIN * loop.scale
-    for i in range(n - 2):
-        j = np.arange(i + 2, n - 1 if i == 0 else n)
-        gaps = np.maximum(0.0, np.maximum(low[j] - high[i], low[i] - high[j]))
-        boxes = np.sqrt((gaps * gaps).sum(axis=1))
-        for k in j[boxes <= max(best + bound, 0.0)]:
-            if (i, int(k)) not in found:
-                found[i, int(k)] = d = distance(i, int(k))
-                best = min(best, d)
-    pair = min(p for p, d in found.items() if d <= best + tie)
-    return best, (pair[0], pair[1])
 
 
 def _rescaled(geometry: pin.GeometryModel, radius: float) -> pin.GeometryModel:
@@ -496,7 +422,7 @@ def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model) -> LoopModel:
         joint_ids.append(int(model.getJointId(name)))
     if model.njoints - 1 != n:
         raise URDFError(f"the URDF has {model.njoints - 1} joints but its <lkm:loop> lists {n}")
-    placements, subspaces = _home_kinematics(model)
+    placements, subspaces = neutral_kinematics(model)
     placed = np.array([placements[j].translation for j in joint_ids])
     # Forward kinematics adds rounding of order 1e-16 L; lattice coordinates
     # are relative to joint A, and a coordinate that small is zero.
@@ -505,7 +431,7 @@ def _assemble(spec: LoopSpec, tree: TreeSpec, model: pin.Model) -> LoopModel:
     vertices[np.abs(vertices) <= GEOMETRY_TOLERANCE * size] = 0.0
     urdf_axes = []
     for i, j in enumerate(joint_ids):
-        subspace = subspaces[j][3:6, 0]
+        subspace = subspaces[j, 3:6]
         axis = placements[j].rotation @ subspace
         urdf_axes.append(-axis if spec.reversed[i] else axis)
     try:

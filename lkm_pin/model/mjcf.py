@@ -48,10 +48,11 @@ What maps to what:
 * One ``<motor>`` per active joint, ``gear`` 1, unlimited ``ctrl``: the
   joint torque [N m]. Passive joints have no actuator and no damping.
 
-Units: SI. The Pinocchio model is in knot units; every length is multiplied
-by ``loop.length_unit`` u (metres per knot unit, 1e-3 when the loop model
-has none): positions, levers, radii, anchors by u, rotational inertias
-[kg unit^2] by u^2; masses [kg] and angles [rad] are unchanged.
+Units: SI. The Pinocchio model is in knot units; the bodies, inertials and
+weld come from its SI copy (:func:`~lkm_pin.model.units.scale_model`, by
+``loop.length_unit`` u, metres per knot unit, 1e-3 when the loop model has
+none), and the geoms' radii and positions are multiplied by u; masses [kg]
+and angles [rad] are unchanged.
 
 Solver choices (measured on the trefoil with MuJoCo 4.1: free fall from rest
 at the closed configuration with actives 0.2 rad, 1 s, contacts off):
@@ -89,6 +90,7 @@ from ..errors import InputError
 from ..inputs import JointSpec, check_positive, parse_active
 from .loop import LoopModel
 from .mass import STANDARD_GRAVITY, check_gravity
+from .units import scale_model, scale_placement
 
 #: MuJoCo's integrators (``<option integrator>``).
 INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
@@ -130,8 +132,8 @@ def _quat(rotation: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.array([q.w, q.x, q.y, q.z])
 
 
-def _set_pose(element: ET.Element, placement: pin.SE3, unit: float) -> None:
-    element.set("pos", _vec(placement.translation * unit))
+def _set_pose(element: ET.Element, placement: pin.SE3) -> None:
+    element.set("pos", _vec(placement.translation))
     if np.abs(placement.rotation - np.eye(3)).max() > _IDENTITY_TOLERANCE:
         element.set("quat", _vec(_quat(placement.rotation)))
 
@@ -219,10 +221,10 @@ def build_mjcf(
     check_positive("loop.length_unit", unit)
     u = float(unit)
 
-    model = loop.model
-    names = _body_names(model)
-    for j in range(1, model.njoints):
-        _check_inertia(names[j], model.inertias[j])
+    names = _body_names(loop.model)
+    for j in range(1, loop.model.njoints):
+        _check_inertia(names[j], loop.model.inertias[j])
+    model = scale_model(loop.model, u)  # SI: placements [m], inertias [kg m^2]
     loop_index = {jid: i for i, jid in enumerate(loop.joint_ids)}
     weld = loop.weld
     ghost, closed = weld.joint1_id, weld.joint2_id
@@ -245,7 +247,7 @@ def build_mjcf(
     def add_inertial(body: ET.Element, inertia: pin.Inertia) -> None:
         if inertia.mass == 0.0:
             return
-        moments = np.asarray(inertia.inertia) * (u * u)
+        moments = np.asarray(inertia.inertia)
         full = (
             moments[0, 0],
             moments[1, 1],
@@ -257,7 +259,7 @@ def build_mjcf(
         ET.SubElement(
             body,
             "inertial",
-            pos=_vec(inertia.lever * u),
+            pos=_vec(inertia.lever),
             mass=_fmt(inertia.mass),
             fullinertia=_vec(full),
         )
@@ -283,7 +285,7 @@ def build_mjcf(
     bodies[0] = link0
     for j in range(1, model.njoints):  # parents precede children in Pinocchio's order
         body = ET.SubElement(bodies[model.parents[j]], "body", name=names[j])
-        _set_pose(body, model.jointPlacements[j], u)
+        _set_pose(body, model.jointPlacements[j])
         add_inertial(body, model.inertias[j])
         hinge = ET.SubElement(
             body, "joint", name=str(model.names[j]), type="hinge", axis=_vec(_axis(model, j))
@@ -314,7 +316,11 @@ def build_mjcf(
     add_sphere(bodies[closed], loop_index[ghost], weld.joint2_placement.translation)
 
     equality = ET.SubElement(root, "equality")
-    relpose = weld.joint1_placement * weld.joint2_placement.inverse()  # body2 in body1
+    frame1, frame2 = (
+        scale_placement(weld.joint1_placement, u),
+        scale_placement(weld.joint2_placement, u),
+    )
+    relpose = frame1 * frame2.inverse()  # body2 in body1
     ET.SubElement(
         equality,
         "weld",
@@ -322,7 +328,7 @@ def build_mjcf(
         body1=names[ghost],
         body2=names[closed],
         anchor="0.0 0.0 0.0",
-        relpose=_vec(np.concatenate((relpose.translation * u, _quat(relpose.rotation)))),
+        relpose=_vec(np.concatenate((relpose.translation, _quat(relpose.rotation)))),
         torquescale="1",
         solref=_vec((2.0 * dt, WELD_DAMPING_RATIO)),
         solimp=_vec(WELD_SOLIMP),

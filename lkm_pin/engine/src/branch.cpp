@@ -1,67 +1,26 @@
-// The branch solve of lkm-pin: the closed configuration on the branch through
-// a closed start (home unless a guess is given), included by _engine.cpp after
-// the Engine and the Tracker, inside namespace lkm.
-//
-// The branch of a start q0 at active angles a is the configuration that
-// tracking the straight line of active angles from those of q0 to a reaches
-// (the angles as given, not wrapped: a line from 0 to 4 rad is that line).
-// The fast path is the Newton solve (from home: Engine::solve_from_home, the
-// solve of Engine::close; from another start: Newton from its first-order
-// prediction). Its answer is taken only when
-//   - the line is at most branch_reach long (largest active change),
-//   - the answer is closed, regular and within the limits,
-//   - det J_p has the sign it has at the start (tracking never changes it:
-//     the tracker stops before a sign change), and
-//   - the answer's passive angles lie within branch_residual of the
-//     third-order estimate of the branch's end from its derivatives at both
-//     ends, q_p(1) ~ q_p(0) + 2/3 T0 d + 1/6 d' C d + 1/3 T1 d (T0, T1 the
-//     tangents of Eq. 10 at the start and at the answer, C the home
-//     curvature the prediction uses, d the active change), angle by angle
-//     after wrapping; from a start other than home the trapezoid estimate
-//     q_p(0) + (T0 + T1) d / 2.
-// Otherwise the line is tracked (the Tracker, rows continuation_step apart)
-// and the configuration reached is polished by Newton at exactly a. An answer
-// taken from the fast path whose passive angles are whole turns away from the
-// estimate is moved by those turns, so that it is the configuration tracking
-// reaches, not only its pose.
+// The branch solve (see lkm/branch.hpp).
 
-enum class BranchPath { newton = 0, continuation = 1, stopped = 2, not_closed = 3, too_long = 4 };
+#include "lkm/branch.hpp"
 
-struct BranchResult {
-  BranchPath path = BranchPath::stopped;
-  // The answer's Newton solve (fast path or polish); for not_closed the failed
-  // closing of the guess at its own active angles.
-  SolveResult solve;
-  TrackResult track;        // the continuation's outcome (its rows are not kept)
-  bool tracked = false;     // whether the line was tracked
-  VecX start;               // the closed configuration the line starts from
-  double line = 0.0;        // the line's length: the largest active change [rad]
-  double fraction = 0.0;    // the share of the line reached
-  bool fast_tried = false;  // whether the fast path ran
-  int fast_iterations = 0;  // ... its Newton iterations
-  double residual = std::numeric_limits<double>::quiet_NaN();  // ... its distance from the estimate
-  bool det_same = false;    // ... whether its det J_p had the start's sign
-  bool ok() const { return path == BranchPath::newton || path == BranchPath::continuation; }
-};
+#include <cmath>
+#include <stdexcept>
 
-struct BranchBatch {
-  RowMatX configurations;  // NaN rows where no closed configuration on the branch
-  Eigen::VectorXi path;    // BranchPath of each row
-  Eigen::VectorXi ok;      // 1 where the row has a closed, regular answer within the limits
-  int first_failure = -1;  // the first row without one, and its result
-  BranchResult failure;
-};
+#include <Eigen/LU>
 
-inline double sign_of(double x) { return x > 0 ? 1.0 : (x < 0 ? -1.0 : 0.0); }
+#include "lkm/tracker.hpp"
 
-inline bool within_limits(const Engine& e, const VecX& q) {
+namespace lkm {
+
+namespace {
+
+bool within_limits(const Engine& e, const VecX& q) {
   for (int i = 0; i < e.n(); ++i)
     if (q[i] < e.low_[i] || q[i] > e.high_[i]) return false;
   return true;
 }
 
 // A stop before the first step (fraction 0).
-inline void stop_at_start(BranchResult& b, StopReason reason, StopCause cause, double value, double sigma) {
+void stop_at_start(BranchResult& b, StopReason reason, StopCause cause, double value, double sigma) {
   b.path = BranchPath::stopped;
   b.track.reason = reason;
   b.track.cause = cause;
@@ -70,8 +29,9 @@ inline void stop_at_start(BranchResult& b, StopReason reason, StopCause cause, d
   b.track.last_configuration = b.start;
 }
 
-// The closed configuration for actives a on the branch through guess (home if null).
-inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bool interference) {
+}  // namespace
+
+BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bool interference) {
   const Settings& s = e.settings();
   const int n = e.n(), na = n - 6;
   BranchResult b;
@@ -215,40 +175,24 @@ inline BranchResult branch_solve(Engine& e, const VecX& a, const VecX* guess, bo
   return b;
 }
 
-inline bool answered(const Engine& e, const BranchResult& b) {
+bool answered(const Engine& e, const BranchResult& b) {
   return b.ok() && b.solve.converged() && e.regular(b.solve) && within_limits(e, b.solve.angles);
 }
 
-// ------------------------------------------------------------------ Python API
-
-BranchResult engine_solve_branch(Engine& e, const VecX& actives, const bp::object& guess,
-                                 bool interference) {
+BranchResult solve_branch(Engine& e, const VecX& actives, const VecX* guess, bool interference) {
   const VecX a = e.check_active(actives);
-  const bool home = guess.is_none();
   VecX start;
-  if (!home) start = e.check(bp::extract<VecX>(guess)());
+  if (guess != nullptr) start = e.check(*guess);
   Engine::Lock lock(e);
-  return branch_solve(e, a, home ? nullptr : &start, interference);
+  return branch_solve(e, a, guess == nullptr ? nullptr : &start, interference);
 }
 
-// The answer from home without interference checks, or the result saying why not.
-bp::object engine_close_on_branch(Engine& e, const VecX& actives) {
-  const VecX a = e.check_active(actives);
-  const BranchResult b = [&] {
-    Engine::Lock lock(e);
-    return branch_solve(e, a, nullptr, false);
-  }();
-  if (answered(e, b)) return bp::object(b.solve.angles);
-  return bp::object(b);
-}
-
-BranchBatch engine_solve_branch_batch(Engine& e, const RowMatX& A, const bp::object& guess,
-                                      bool interference) {
+BranchBatch solve_branch_batch(Engine& e, const RowMatX& A, const VecX* guess, bool interference) {
   if (A.cols() != e.n() - 6 || !A.allFinite())
     throw std::invalid_argument("(k, n - 6) finite actives needed");
-  const bool home = guess.is_none();
+  const bool home = guess == nullptr;
   VecX start;
-  if (!home) start = e.check(bp::extract<VecX>(guess)());
+  if (!home) start = e.check(*guess);
   const Eigen::Index k = A.rows();
   BranchBatch out;
   out.configurations.resize(k, e.n());
@@ -270,37 +214,4 @@ BranchBatch engine_solve_branch_batch(Engine& e, const RowMatX& A, const bp::obj
   return out;
 }
 
-#define BRANCH_GETTER(cls, name) \
-  .add_property(#name, bp::make_getter(&cls::name, bp::return_value_policy<bp::return_by_value>()))
-
-void bind_branch() {
-  bp::enum_<BranchPath>("BranchPath")
-      .value("NEWTON", BranchPath::newton)
-      .value("CONTINUATION", BranchPath::continuation)
-      .value("STOPPED", BranchPath::stopped)
-      .value("NOT_CLOSED", BranchPath::not_closed)
-      .value("TOO_LONG", BranchPath::too_long);
-
-  bp::class_<BranchResult>("BranchResult", bp::no_init)
-      .def_readonly("path", &BranchResult::path)
-      BRANCH_GETTER(BranchResult, solve)
-      BRANCH_GETTER(BranchResult, track)
-      .def_readonly("tracked", &BranchResult::tracked)
-      BRANCH_GETTER(BranchResult, start)
-      .def_readonly("line", &BranchResult::line)
-      .def_readonly("fraction", &BranchResult::fraction)
-      .def_readonly("fast_tried", &BranchResult::fast_tried)
-      .def_readonly("fast_iterations", &BranchResult::fast_iterations)
-      .def_readonly("residual", &BranchResult::residual)
-      .def_readonly("det_same", &BranchResult::det_same)
-      .add_property("ok", &BranchResult::ok);
-
-  bp::class_<BranchBatch>("BranchBatch", bp::no_init)
-      BRANCH_GETTER(BranchBatch, configurations)
-      BRANCH_GETTER(BranchBatch, path)
-      BRANCH_GETTER(BranchBatch, ok)
-      .def_readonly("first_failure", &BranchBatch::first_failure)
-      BRANCH_GETTER(BranchBatch, failure);
-}
-
-#undef BRANCH_GETTER
+}  // namespace lkm
