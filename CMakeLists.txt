@@ -51,6 +51,14 @@ add_library(lkm_engine STATIC
 target_include_directories(lkm_engine PUBLIC ${LKM_ENGINE_DIR}/include)
 target_link_libraries(lkm_engine PUBLIC pinocchio::pinocchio_collision)
 target_compile_options(lkm_engine PRIVATE ${LKM_FLAGS})
+# Pinocchio 4's headers take about 15 s to parse in each translation unit:
+# parsed once for the library, as precompiled headers, except in the two
+# units that gain nothing from them (modes.cpp includes Eigen and Pinocchio's
+# spatial algebra alone; dynamics.cpp would exceed 2 GB with them).
+target_precompile_headers(lkm_engine PRIVATE <pinocchio/fwd.hpp> <lkm/engine.hpp>
+  <lkm/capsules.hpp>)
+set_source_files_properties(${LKM_ENGINE_DIR}/src/modes.cpp ${LKM_ENGINE_DIR}/src/dynamics.cpp
+  PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
 set_target_properties(lkm_engine PROPERTIES POSITION_INDEPENDENT_CODE ON
                                             CXX_VISIBILITY_PRESET hidden)
 
@@ -66,13 +74,19 @@ Python3_add_library(_engine MODULE WITH_SOABI
   ${LKM_ENGINE_DIR}/bindings/expose-dynamics.cpp)
 target_link_libraries(_engine PRIVATE lkm_engine eigenpy::eigenpy)
 target_compile_options(_engine PRIVATE ${LKM_FLAGS})
-set_target_properties(_engine PROPERTIES CXX_VISIBILITY_PRESET hidden)
+# The eight expose files compile as three units (CMake's unity build): each
+# unit parses boost.python, eigenpy and Pinocchio's headers once, about 25 s.
+set_target_properties(_engine PROPERTIES CXX_VISIBILITY_PRESET hidden UNITY_BUILD ON
+                                         UNITY_BUILD_BATCH_SIZE 3)
 
 # The algorithms without Python: a program that solves one closure and one set
 # of assembly modes of the trefoil from its URDF.
 add_executable(lkm-engine-check ${LKM_ENGINE_DIR}/check/engine_check.cpp)
 target_link_libraries(lkm-engine-check PRIVATE lkm_engine pinocchio::pinocchio_parsers)
-target_compile_options(lkm-engine-check PRIVATE ${LKM_FLAGS})
+# It reuses the library's precompiled headers, so it compiles with the same flags.
+target_compile_options(lkm-engine-check PRIVATE ${LKM_FLAGS} -fPIC)
+set_target_properties(lkm-engine-check PROPERTIES CXX_VISIBILITY_PRESET hidden)
+target_precompile_headers(lkm-engine-check REUSE_FROM lkm_engine)
 enable_testing()
 add_test(NAME engine-check
          COMMAND lkm-engine-check ${CMAKE_CURRENT_SOURCE_DIR}/urdf/trefoil_lkm.urdf)

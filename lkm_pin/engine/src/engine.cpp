@@ -178,64 +178,54 @@ VelocityStatus Engine::status_of(double norm, double sigma, const VecX& values) 
 }
 
 VelocityResult Engine::joint_rates(const VecX& angles, const VecX& active_rates) {
-  VelocityResult r;
-  r.values.resize(n());
   Lock lock(*this);
   evaluate(check(angles));
-  r.closure_norm = normalised_error_here();
-  r.sigma = rates_here(check_active(active_rates), r.values);
-  r.status = status_of(r.closure_norm, r.sigma, r.values);
-  return r;
+  return velocity_here(check_active(active_rates), false);
 }
 
 VelocityResult Engine::end_effector_twist(const VecX& angles, const VecX& active_rates) {
-  VelocityResult r;
-  VecX rates(n());
   Lock lock(*this);
   evaluate(check(angles));
-  r.closure_norm = normalised_error_here();
-  r.sigma = rates_here(check_active(active_rates), rates);
-  r.values = twist_here(rates);
-  r.status = status_of(r.closure_norm, r.sigma, rates);
-  if (r.status == VelocityStatus::ok && !r.values.allFinite()) r.status = VelocityStatus::not_finite;
-  return r;
+  return velocity_here(check_active(active_rates), true);
 }
 
 BatchResult Engine::joint_rates_batch(const RowMatX& Q, const RowMatX& R) {
-  check_batch(Q, R);
-  const Eigen::Index k = Q.rows();
-  BatchResult b;
-  b.values.resize(k, n());
-  b.sigma.resize(k), b.closure_norm.resize(k), b.status.resize(k);
-  Lock lock(*this);
-  VecX row(n());
-  for (Eigen::Index t = 0; t < k; ++t) {
-    evaluate(Q.row(t).transpose());
-    b.closure_norm[t] = normalised_error_here();
-    b.sigma[t] = rates_here(R.row(t).transpose(), row);
-    b.status[t] = int(status_of(b.closure_norm[t], b.sigma[t], row));
-    b.values.row(t) = row.transpose();
-  }
-  return b;
+  return velocity_batch(Q, R, false);
 }
 
 BatchResult Engine::end_effector_twist_batch(const RowMatX& Q, const RowMatX& R) {
+  return velocity_batch(Q, R, true);
+}
+
+VelocityResult Engine::velocity_here(const VecX& active_rates, bool twist) {
+  VelocityResult r;
+  VecX rates(n());
+  r.closure_norm = normalised_error_here();
+  r.sigma = rates_here(active_rates, rates);
+  r.status = status_of(r.closure_norm, r.sigma, rates);
+  if (twist) {
+    r.values = twist_here(rates);
+    if (r.status == VelocityStatus::ok && !r.values.allFinite()) r.status = VelocityStatus::not_finite;
+  } else {
+    r.values.swap(rates);
+  }
+  return r;
+}
+
+BatchResult Engine::velocity_batch(const RowMatX& Q, const RowMatX& R, bool twist) {
   check_batch(Q, R);
   const Eigen::Index k = Q.rows();
   BatchResult b;
-  b.values.resize(k, 6);
+  b.values.resize(k, twist ? 6 : n());
   b.sigma.resize(k), b.closure_norm.resize(k), b.status.resize(k);
   Lock lock(*this);
-  VecX row(n());
   for (Eigen::Index t = 0; t < k; ++t) {
     evaluate(Q.row(t).transpose());
-    b.closure_norm[t] = normalised_error_here();
-    b.sigma[t] = rates_here(R.row(t).transpose(), row);
-    const Vec6 twist = twist_here(row);
-    VelocityStatus status = status_of(b.closure_norm[t], b.sigma[t], row);
-    if (status == VelocityStatus::ok && !twist.allFinite()) status = VelocityStatus::not_finite;
-    b.status[t] = int(status);
-    b.values.row(t) = twist.transpose();
+    const VelocityResult r = velocity_here(R.row(t).transpose(), twist);
+    b.closure_norm[t] = r.closure_norm;
+    b.sigma[t] = r.sigma;
+    b.status[t] = int(r.status);
+    b.values.row(t) = r.values.transpose();
   }
   return b;
 }

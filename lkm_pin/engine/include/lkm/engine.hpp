@@ -205,6 +205,11 @@ class Engine {
   // The end-effector twist (w; v_O) for joint rates, kinematics evaluated.
   Vec6 twist_here(const VecX& rates);
 
+  // The joint rates (twist false) or the end-effector twist for active rates,
+  // at the evaluated configuration, with their status; and a batch of them.
+  VelocityResult velocity_here(const VecX& active_rates, bool twist);
+  BatchResult velocity_batch(const RowMatX& Q, const RowMatX& R, bool twist);
+
   // Damped Newton on the passive joints from angles (evaluated unless told).
   // Returns the iterations; stagnated is set when no step fraction down to
   // min_step reduces the normalised error. The data hold the kinematics of
