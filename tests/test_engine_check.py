@@ -89,3 +89,28 @@ def test_the_modes_agree_with_the_package(robot, case):
     for mode in expected.modes:
         gaps = np.abs(np.angle(np.exp(1j * (found - mode.q)))).max(axis=1)
         assert gaps.min() <= AGREEMENT, f"mode {mode.q} not among the program's"
+
+
+ENGINE = Path(__file__).resolve().parents[1] / "lkm_pin" / "engine"
+
+
+@pytest.mark.parametrize("folder", ["include/lkm", "src"])
+def test_the_algorithms_include_no_python(folder):
+    """No header or source of the algorithms includes Python, boost.python or eigenpy."""
+    files = sorted((ENGINE / folder).glob("*.[hc]pp"))
+    assert files
+    for path in files:
+        includes = [line for line in path.read_text().splitlines() if line.startswith("#include")]
+        for line in includes:
+            assert not any(name in line for name in ("Python.h", "boost/python", "eigenpy")), (
+                f"{path.name}: {line}"
+            )
+
+
+def test_every_header_is_guarded():
+    """Each header starts its code with #pragma once."""
+    for path in sorted((ENGINE / "include" / "lkm").glob("*.hpp")):
+        code = [
+            line for line in path.read_text().splitlines() if line and not line.startswith("//")
+        ]
+        assert code[0] == "#pragma once", path.name
