@@ -11,7 +11,7 @@
 #include <Eigen/QR>
 #include <Eigen/SVD>
 
-#include <pinocchio/spatial/explog.hpp>
+#include <pinocchio/spatial.hpp>
 
 namespace lkm {
 namespace modes {

@@ -12,8 +12,8 @@
 #include <coal/shape/geometric_shapes.h>
 #include <coal/math/transform.h>
 
-#include <pinocchio/multibody/geometry.hpp>
-#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/geometry.hpp>
+#include <pinocchio/multibody.hpp>
 
 #include "lkm/fwd.hpp"
 #include "lkm/results.hpp"

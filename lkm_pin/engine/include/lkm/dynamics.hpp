@@ -35,8 +35,7 @@
 #include <vector>
 
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/multibody.hpp>
 
 #include "lkm/engine.hpp"
 #include "lkm/fwd.hpp"

@@ -17,9 +17,8 @@
 #include <utility>
 #include <vector>
 
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/geometry.hpp>
-#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/geometry.hpp>
 #include <pinocchio/constraints.hpp>
 
 #include "lkm/fwd.hpp"

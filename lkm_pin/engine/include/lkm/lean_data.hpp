@@ -5,8 +5,7 @@
 
 #include <vector>
 
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
+#include <pinocchio/multibody.hpp>
 
 #include "lkm/fwd.hpp"
 

@@ -58,8 +58,7 @@
 
 #include <Eigen/Core>
 
-#include <pinocchio/spatial/motion.hpp>
-#include <pinocchio/spatial/se3.hpp>
+#include <pinocchio/spatial.hpp>
 
 namespace lkm {
 namespace modes {
