@@ -121,8 +121,8 @@ Elimination Eliminator::run(const Eigen::VectorXd& q, int attempt) const {
         for (int b = 0; b < 3; ++b)
           right.col(3 * i + j) += grid_inverse_(i, a) * grid_inverse_(j, b) * rsamples.col(3 * a + b);
   const Eigen::Matrix<double, 14, 8> h8 = right.leftCols<8>();
-  // The decompositions are of dynamic-size matrices: one instantiation of
-  // each of Eigen's solvers (fixed sizes compiled each anew, for minutes).
+  // The one decomposition of a dynamic-size matrix: it runs once per
+  // elimination, and Eigen's fixed 14 x 8 SVD costs about 50 s and 0.9 GB to compile.
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(Eigen::MatrixXd(h8), Eigen::ComputeFullU | Eigen::ComputeFullV);
   const auto& sv = svd.singularValues();
   if (!(sv[7] > kRank * sv[0])) {
@@ -173,7 +173,7 @@ Elimination Eliminator::run(const Eigen::VectorXd& q, int attempt) const {
   // Regular pencil: M at a fixed x3 invertible.
   {
     const double x = 0.3819660112501051;
-    const Eigen::PartialPivLU<Eigen::MatrixXd> check(Eigen::MatrixXd(m[0] + x * m[1] + x * x * m[2]));
+    const Eigen::PartialPivLU<Mat12> check(m[0] + x * m[1] + x * x * m[2]);
     if (!(check.rcond() > kRank)) {
       out.problem = "the eliminated 12 x 12 system is singular for every t3";
       return out;
@@ -185,13 +185,13 @@ Elimination Eliminator::run(const Eigen::VectorXd& q, int attempt) const {
   // eigenvalues at infinity).
   std::vector<std::complex<double>> values;
   int infinite = 0;
-  const Eigen::PartialPivLU<Eigen::MatrixXd> lead{Eigen::MatrixXd(m[2])};
+  const Eigen::PartialPivLU<Mat12> lead(m[2]);
   if (lead.rcond() > 1e-10) {
-    Eigen::MatrixXd companion = Eigen::MatrixXd::Zero(24, 24);
+    Eigen::Matrix<double, 24, 24> companion = Eigen::Matrix<double, 24, 24>::Zero();
     companion.topRightCorner<12, 12>().setIdentity();
     companion.bottomLeftCorner<12, 12>() = -lead.solve(m[0]);
     companion.bottomRightCorner<12, 12>() = -lead.solve(m[1]);
-    Eigen::EigenSolver<Eigen::MatrixXd> es(companion, false);
+    Eigen::EigenSolver<Eigen::Matrix<double, 24, 24>> es(companion, false);
     if (es.info() != Eigen::Success) {
       out.problem = "the eigenvalue solver did not converge";
       return out;
@@ -267,7 +267,7 @@ Elimination Eliminator::run(const Eigen::VectorXd& q, int attempt) const {
     // symmetric eigenproblem of M^T M (ascending; five times cheaper than a
     // Jacobi SVD at this size, and accurate enough for a start that Newton polishes).
     const Mat12 mx = m[0] + x3 * m[1] + x3 * x3 * m[2];
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> kernel(Eigen::MatrixXd(mx.transpose() * mx));
+    const Eigen::SelfAdjointEigenSolver<Mat12> kernel(mx.transpose() * mx);
     Eigen::Matrix<double, 12, 1> ks;
     for (int k = 0; k < 12; ++k) ks[k] = std::sqrt(std::max(kernel.eigenvalues()[11 - k], 0.0));
     // The kernel's dimension: the singular values at rounding level; at
